@@ -1,0 +1,18 @@
+# The built-in procedural world, rendered once per world seed and cached under paths.cache_dir.
+_target_: bayesdrive.data.DrivingDataModule
+image_shape: [3, 66, 200]
+cache_dir: ${paths.cache_dir}
+batch_size: 32
+eval_batch_size: 100
+num_workers: 0
+seed: ${seed}
+source:
+  _target_: bayesdrive.data.SyntheticSource
+  train_drives: 20
+  val_drives: 3
+  test_drives: 3
+  frames_per_drive: 100
+  frame_spacing_m: 2.0
+  height: ${data.image_shape.1}
+  width: ${data.image_shape.2}
+  seed: 0   # the world; `seed` (init, masks, order) does not change it

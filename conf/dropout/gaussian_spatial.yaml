@@ -1,0 +1,5 @@
+# Multiplicative N(1, (1-p)/p) noise per (sample, channel) on conv maps; per activation on FC.
+kind: gaussian_spatial
+keep_prob:
+  conv: 0.9
+  fc: 0.5

@@ -1,0 +1,5 @@
+# One Bernoulli draw per (sample, channel) on conv maps; element-wise on FC layers.
+kind: spatial
+keep_prob:
+  conv: 0.9
+  fc: 0.5

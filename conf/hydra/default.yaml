@@ -1,0 +1,8 @@
+# Every run and every sweep job gets its own folder under outputs/ (microsecond timestamps never collide).
+run:
+  dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+sweep:
+  dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+  subdir: ${hydra.job.num}
+job:
+  chdir: false

@@ -1,0 +1,25 @@
+_target_: bayesdrive.models.SteeringModule
+_convert_: all
+seed: ${seed}
+mc: ${mc}
+
+net:
+  _target_: bayesdrive.models.SteeringNet
+  input_shape: ${data.image_shape}
+  conv_channels: [24, 36, 48, 64, 64]
+  conv_strides: [2, 1, 2, 1, 2]
+  kernel_size: 5
+  fc_widths: [1164, 100, 50, 10]
+  dropout_kind: ${dropout.kind}
+  keep_prob_conv: ${dropout.keep_prob.conv}
+  keep_prob_fc: ${dropout.keep_prob.fc}
+
+optimizer:
+  _target_: torch.optim.SGD
+  _partial_: true
+  lr: 0.05
+  momentum: 0.9
+  weight_decay: 0.0
+  nesterov: false
+
+scheduler: null

@@ -1,0 +1,32 @@
+# Main config of `python train.py`. Groups mirror src/bayesdrive; see README.md for a tour.
+defaults:
+  - train_schema
+  - _self_
+  - dropout: spatial
+  - model: steering
+  - data: synthetic
+  - trainer: cpu
+  - logger: csv
+  - callbacks: default
+  - paths: default
+  - hydra: default
+  - experiment: null
+  - debug: null
+
+task_name: train
+seed: 0
+# Returned to sweepers (Optuna); "<split>/<metric>" of metrics.json.
+optimized_metric: val/rmse
+# Resume or evaluate from a checkpoint: a path, or `last` (the run dir's checkpoints/last.ckpt).
+ckpt_path: null
+train: true
+test: true
+
+mc:
+  samples: 50        # T for validate/test/predict
+  val_samples: 10    # T for the per-epoch validation inside fit (loss curve, checkpointing)
+  chunk: 512         # frames per batched forward (bounds memory)
+  tau_inv: 0.0       # homoscedastic noise variance added to the MC variance (1/m^2)
+  fit_tau: false     # fit tau_inv by minimising validation NLL after training
+  precision: auto    # auto | fp32 | bf16 | fp16 (auto: bf16 where the hardware has it)
+  channels_last: true

@@ -1,0 +1,12 @@
+_target_: lightning.pytorch.Trainer
+default_root_dir: ${paths.output_dir}
+max_epochs: 6
+accelerator: cpu
+devices: 1
+precision: 32-true
+deterministic: true
+log_every_n_steps: 10
+num_sanity_val_steps: 0
+check_val_every_n_epoch: 1
+enable_model_summary: false
+enable_progress_bar: true

@@ -1,0 +1,3 @@
+"""bayesdrive: uncertainty-aware end-to-end driving experiments."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,30 @@
+"""Rebuild a trained SteeringModule from a checkpoint alone (its run config travels inside it)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import hydra
+import torch
+from omegaconf import OmegaConf
+
+from bayesdrive.models import SteeringModule
+
+
+def checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    config = state.get("bayesdrive", {}).get("config")
+    if not config:
+        raise ValueError(f"checkpoint {path} holds no bayesdrive run config")
+    return config
+
+
+def load_module(path: str | os.PathLike, map_location: str = "cpu") -> SteeringModule:
+    """The module with its trained weights, fitted tau and training history, in eval mode."""
+    cfg = OmegaConf.create(checkpoint_config(path))
+    module: SteeringModule = hydra.utils.instantiate(cfg.model)
+    state = torch.load(path, map_location=map_location, weights_only=True)
+    module.load_state_dict(state["state_dict"])
+    module.on_load_checkpoint(state)
+    return module.eval()

@@ -1,0 +1,93 @@
+"""Structured-config schemas: Hydra checks types on merge, `validate` checks ranges.
+
+Registering the schemas happens on import; `train.py` imports this module before Hydra composes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from bayesdrive.dropout import KINDS
+
+
+class ConfigError(ValueError):
+    """A config value outside its allowed range; the message names the key."""
+
+
+def _check(ok: bool, key: str, allowed: str, value: object) -> None:
+    if not ok:
+        raise ConfigError(f"{key} must be {allowed}, got {value!r}")
+
+
+@dataclass
+class KeepProb:
+    conv: float = 0.9
+    fc: float = 0.5
+
+
+@dataclass
+class DropoutConfig:
+    kind: str = "spatial"
+    keep_prob: KeepProb = field(default_factory=KeepProb)
+
+    def __post_init__(self) -> None:
+        _check(self.kind in KINDS, "dropout.kind", f"one of {', '.join(KINDS)}", self.kind)
+        for layer in ("conv", "fc"):
+            p = getattr(self.keep_prob, layer)
+            _check(0.0 < p <= 1.0, f"dropout.keep_prob.{layer}", "in (0, 1]", p)
+
+
+@dataclass
+class MCConfig:
+    samples: int = 50
+    val_samples: int = 10
+    chunk: int = 512
+    tau_inv: float = 0.0
+    fit_tau: bool = False
+    precision: str = "auto"
+    channels_last: bool = True
+
+    def __post_init__(self) -> None:
+        for key in ("samples", "val_samples", "chunk"):
+            _check(getattr(self, key) >= 1, f"mc.{key}", ">= 1", getattr(self, key))
+        _check(self.tau_inv >= 0.0, "mc.tau_inv", ">= 0", self.tau_inv)
+        _check(self.precision in ("auto", "fp32", "bf16", "fp16"), "mc.precision",
+               "one of auto, fp32, bf16, fp16", self.precision)
+
+
+@dataclass
+class TrainConfig:
+    task_name: str = "train"
+    seed: int = 0
+    optimized_metric: str = "val/rmse"
+    ckpt_path: str | None = None
+    train: bool = True
+    test: bool = True
+    dropout: DropoutConfig = field(default_factory=DropoutConfig)
+    mc: MCConfig = field(default_factory=MCConfig)
+    model: Any = None
+    data: Any = None
+    trainer: Any = None
+    logger: Any = None
+    callbacks: Any = None
+    paths: Any = None
+    trial: Any = None  # set by the Optuna sweeper: {storage, study_name, number}
+
+
+def register() -> None:
+    cs = ConfigStore.instance()
+    cs.store(name="train_schema", node=TrainConfig)
+
+
+def validate(cfg: DictConfig) -> None:
+    """Range checks of every schema'd section (type checks already happened on merge)."""
+    for key in ("dropout", "mc"):
+        OmegaConf.to_object(cfg[key])
+    _check(cfg.seed >= 0, "seed", ">= 0", cfg.seed)
+
+
+register()

@@ -1,0 +1,36 @@
+"""The in-memory form every data source produces: uint8 frames, curvature labels and split tags."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SPLITS = ("train", "val", "test")
+
+
+@dataclass
+class FrameSet:
+    """Frames (N, H, W, 3) uint8, labels (N,) curvature in 1/m (+ = left), split name per frame.
+
+    `drive` and `time_s` identify where each frame came from; `tags` holds per-frame condition strings.
+    """
+
+    frames: np.ndarray
+    labels: np.ndarray
+    split: np.ndarray
+    drive: np.ndarray
+    time_s: np.ndarray
+    tags: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.frames)
+        for name in ("labels", "split", "drive", "time_s"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"FrameSet.{name} has {len(getattr(self, name))} rows, frames have {n}")
+        bad = np.flatnonzero(~np.isfinite(self.labels))
+        if bad.size:
+            raise ValueError(f"label of frame {int(bad[0])} is not finite ({self.labels[bad[0]]})")
+
+    def indices(self, split: str) -> np.ndarray:
+        return np.flatnonzero(self.split == split)

@@ -1,0 +1,106 @@
+"""Dropout family used for MC-dropout sampling.
+
+Every module here draws fresh noise per sample of the batch, so a batch made of T copies of one frame
+yields T independent stochastic passes. Noise is applied while the module is in training mode or while
+MC sampling is switched on (`mc_dropout`), so the rest of the network can stay in eval mode.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+import torch
+from torch import nn
+
+KINDS = ("element", "spatial", "gaussian", "gaussian_spatial", "none")
+
+
+class StochasticDropout(nn.Module):
+    """Base class: multiplicative noise with mean 1, switched by `training` or `mc_active`."""
+
+    per_channel: bool = False
+
+    def __init__(self, keep_prob: float) -> None:
+        super().__init__()
+        if not 0.0 < keep_prob <= 1.0:
+            raise ValueError(f"keep_prob must be in (0, 1], got {keep_prob}")
+        self.keep_prob = float(keep_prob)
+        self.mc_active = False
+
+    def noise(self, shape: torch.Size, like: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def noise_shape(self, x: torch.Tensor) -> torch.Size:
+        if self.per_channel and x.dim() > 2:
+            return torch.Size((*x.shape[:2], *([1] * (x.dim() - 2))))
+        return x.shape
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.keep_prob == 1.0 or not (self.training or self.mc_active):
+            return x
+        return x * self.noise(self.noise_shape(x), x)
+
+    def extra_repr(self) -> str:
+        return f"keep_prob={self.keep_prob}"
+
+
+class BernoulliDropout(StochasticDropout):
+    """Bernoulli(p) mask with inverted scaling 1/p, so the expected activation is unchanged."""
+
+    def noise(self, shape: torch.Size, like: torch.Tensor) -> torch.Tensor:
+        mask = torch.empty(shape, dtype=like.dtype, device=like.device).bernoulli_(self.keep_prob)
+        return mask.div_(self.keep_prob)
+
+
+class SpatialBernoulliDropout(BernoulliDropout):
+    """One Bernoulli draw per (sample, channel): whole feature maps are kept or dropped."""
+
+    per_channel = True
+
+
+class GaussianDropout(StochasticDropout):
+    """Multiplicative N(1, (1-p)/p) noise: the Gaussian with Bernoulli dropout's mean and variance."""
+
+    def noise(self, shape: torch.Size, like: torch.Tensor) -> torch.Tensor:
+        std = ((1.0 - self.keep_prob) / self.keep_prob) ** 0.5
+        return torch.empty(shape, dtype=like.dtype, device=like.device).normal_(1.0, std)
+
+
+class SpatialGaussianDropout(GaussianDropout):
+    """Gaussian multiplicative noise shared over each feature map."""
+
+    per_channel = True
+
+
+def make_dropout(kind: str, keep_prob: float, spatial_input: bool) -> nn.Module:
+    """Dropout module for one layer; `spatial_input` is False for FC layers (spatial kinds fall back)."""
+    if kind == "none":
+        return nn.Identity()
+    if kind in ("element",) or (kind == "spatial" and not spatial_input):
+        return BernoulliDropout(keep_prob)
+    if kind == "spatial":
+        return SpatialBernoulliDropout(keep_prob)
+    if kind == "gaussian" or (kind == "gaussian_spatial" and not spatial_input):
+        return GaussianDropout(keep_prob)
+    if kind == "gaussian_spatial":
+        return SpatialGaussianDropout(keep_prob)
+    raise ValueError(f"dropout.kind must be one of {', '.join(KINDS)}, got {kind!r}")
+
+
+def stochastic_layers(model: nn.Module) -> list[StochasticDropout]:
+    return [m for m in model.modules() if isinstance(m, StochasticDropout) and m.keep_prob < 1.0]
+
+
+@contextlib.contextmanager
+def mc_dropout(model: nn.Module, active: bool = True) -> Iterator[nn.Module]:
+    """Keep dropout sampling on inside the block whatever the model's train/eval mode."""
+    layers = stochastic_layers(model)
+    previous = [m.mc_active for m in layers]
+    for m in layers:
+        m.mc_active = active
+    try:
+        yield model
+    finally:
+        for m, p in zip(layers, previous, strict=True):
+            m.mc_active = p

@@ -1,0 +1,4 @@
+from bayesdrive.models.module import SteeringModule
+from bayesdrive.models.steering_net import SteeringNet
+
+__all__ = ["SteeringModule", "SteeringNet"]

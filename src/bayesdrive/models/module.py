@@ -1,0 +1,181 @@
+"""LightningModule: MSE training of the steering net, MC-dropout evaluation over whole splits."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import lightning.pytorch as pl
+import numpy as np
+import torch
+from torch import nn
+from torchmetrics import MeanMetric
+
+from bayesdrive.metrics import PredictionGatherer, baseline_rmse, split_curves, split_metrics
+from bayesdrive.sampling import fit_tau_inv, mc_samples
+from bayesdrive.seeding import derived_seed
+
+Batch = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+
+
+class SteeringModule(pl.LightningModule):
+    """Trains on MSE of curvature; every validation, test and predict pass is an MC-dropout pass.
+
+    Validation inside `fit` uses `mc.val_samples` passes (it only feeds the loss curve and
+    checkpointing); `validate`, `test` and `predict` use `mc.samples`. Random streams are re-seeded
+    from (seed, stage, epoch, rank) at the start of every epoch, so a resumed run repeats the masks of
+    an uninterrupted one.
+    """
+
+    def __init__(
+        self,
+        net: nn.Module,
+        optimizer: Callable[..., torch.optim.Optimizer],
+        scheduler: Callable[..., Any] | None = None,
+        mc: dict[str, Any] | None = None,
+        seed: int = 0,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters(logger=False, ignore=["net", "optimizer", "scheduler"])
+        self.net = net
+        self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
+        self.mc = {"samples": 50, "val_samples": 10, "chunk": 512, "tau_inv": 0.0, "fit_tau": False,
+                   "precision": "fp32", "channels_last": False} | dict(mc or {})
+        self.seed = seed
+        self.tau_inv = float(self.mc["tau_inv"])
+        self.train_loss = MeanMetric()
+        self.gatherers = nn.ModuleDict({s: PredictionGatherer() for s in ("val", "test")})
+        self.register_buffer("train_label_mean", torch.zeros((), dtype=torch.float64))
+        # The net regresses curvature / label_scale (the training labels' RMS): curvatures are ~0.01 1/m,
+        # and unscaled their MSE gradients are too small for SGD to move the net.
+        self.register_buffer("label_scale", torch.ones(()))
+        self.history: dict[str, list[float]] = {"train_loss": [], "val_loss": []}
+        self.results: dict[str, dict[str, Any]] = {}
+        self.diverged = False
+        self.run_config: dict[str, Any] | None = None
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """One stochastic or deterministic pass (by train/eval mode), in 1/m."""
+        return self.net(x) * self.label_scale
+
+    def set_label_statistics(self, mean: float, rms: float) -> None:
+        self.train_label_mean.fill_(mean)
+        self.label_scale.fill_(rms if rms > 0 else 1.0)
+
+    # ---- sampling -------------------------------------------------------------------------------
+    @property
+    def samples(self) -> int:
+        """T for the current stage; 1 for a deterministic network."""
+        if not getattr(self.net, "stochastic", True):
+            return 1
+        fitting = self._trainer is not None and self.trainer.state.fn == "fit"
+        return int(self.mc["val_samples"] if fitting else self.mc["samples"])
+
+    def predictive(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Predictive mean and epistemic (population) variance over T MC-dropout samples."""
+        s = mc_samples(self.net, x, self.samples, chunk=int(self.mc["chunk"]),
+                       precision=str(self.mc["precision"]), channels_last=bool(self.mc["channels_last"]))
+        s = s * self.label_scale
+        return s.mean(0), s.var(0, unbiased=False)
+
+    def _reseed(self, stage: str) -> None:
+        torch.manual_seed(derived_seed(self.seed, stage, self.current_epoch, self.global_rank))
+
+    # ---- training -------------------------------------------------------------------------------
+    def on_train_epoch_start(self) -> None:
+        self._reseed("train")
+
+    def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor | None:
+        x, y, _ = batch
+        loss = nn.functional.mse_loss(self.net(x), y / self.label_scale)
+        if not torch.isfinite(loss):
+            self.diverged = True
+            self.trainer.should_stop = True
+            return None
+        mse = loss.detach() * self.label_scale**2  # logged in (1/m)^2, like the validation loss
+        self.train_loss.update(mse)
+        self.log("train/loss", mse, on_step=True, on_epoch=False, prog_bar=True, batch_size=len(y))
+        return loss
+
+    def on_train_epoch_end(self) -> None:
+        if self.train_loss.update_count:
+            value = float(self.train_loss.compute())
+            self.log("train/loss_epoch", value, sync_dist=False)
+            self.history["train_loss"].append(value)
+        self.train_loss.reset()
+
+    # ---- evaluation -----------------------------------------------------------------------------
+    def on_validation_epoch_start(self) -> None:
+        self._reseed("val" if self.trainer.state.fn == "fit" else "val-final")
+
+    def on_test_epoch_start(self) -> None:
+        self._reseed("test")
+
+    def on_predict_epoch_start(self) -> None:
+        self._reseed("predict")
+
+    def _evaluation_step(self, batch: Batch, stage: str) -> None:
+        x, y, index = batch
+        mean, var = self.predictive(x)
+        self.gatherers[stage].update(index, y, mean, var)
+
+    def validation_step(self, batch: Batch, batch_idx: int) -> None:
+        self._evaluation_step(batch, "val")
+
+    def test_step(self, batch: Batch, batch_idx: int) -> None:
+        self._evaluation_step(batch, "test")
+
+    def predict_step(self, batch: Batch, batch_idx: int) -> dict[str, torch.Tensor]:
+        x, _, index = batch
+        mean, var = self.predictive(x)
+        return {"index": index, "mean": mean, "var": var + self.tau_inv}
+
+    def on_validation_epoch_end(self) -> None:
+        self._summarise("val")
+
+    def on_test_epoch_end(self) -> None:
+        self._summarise("test")
+
+    def _summarise(self, stage: str) -> None:
+        arrays = self.gatherers[stage].compute()
+        self.gatherers[stage].reset()
+        fitting = self.trainer.state.fn == "fit"
+        if stage == "val" and not fitting and self.mc["fit_tau"]:
+            self.tau_inv = fit_tau_inv(arrays["target"], arrays["mean"], arrays["var"])
+        target, mean, var = arrays["target"], arrays["mean"], arrays["var"] + self.tau_inv
+        metrics = split_metrics(target, mean, var) | {"tau_inv": self.tau_inv, "n": int(len(target))}
+        loss = float(np.mean((target - mean) ** 2)) if len(target) else math.nan
+        self.log(f"{stage}/loss", loss)
+        self.log_dict({f"{stage}/{k}": float(v) for k, v in metrics.items() if v is not None and k != "n"})
+        if self.trainer.sanity_checking:
+            return
+        if fitting:
+            self.history["val_loss"].append(loss)
+            return
+        self.results[stage] = {
+            "metrics": metrics,
+            "baselines": baseline_rmse(target, float(self.train_label_mean)),
+            "curves": split_curves(target, mean, var),
+            "arrays": {"index": arrays["index"], "target": target, "mean": mean, "var": var},
+        }
+
+    # ---- optimisation and checkpoints -----------------------------------------------------------
+    def configure_optimizers(self) -> Any:
+        optimizer = self.optimizer_factory(params=self.parameters())
+        if self.scheduler_factory is None:
+            return optimizer
+        scheduler = self.scheduler_factory(optimizer=optimizer)
+        return {"optimizer": optimizer,
+                "lr_scheduler": {"scheduler": scheduler, "monitor": "val/loss", "interval": "epoch"}}
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint["bayesdrive"] = {"history": self.history, "tau_inv": self.tau_inv, "config": self.run_config}
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        state = checkpoint.get("bayesdrive", {})
+        if self._trainer is not None and self.trainer.state.fn != "fit":
+            return  # evaluating a checkpoint: keep this run's history and fitted tau
+        self.history = {k: list(v) for k, v in state.get("history", self.history).items()}
+        self.tau_inv = float(state.get("tau_inv", self.tau_inv))
+        self.run_config = state.get("config", self.run_config)

@@ -1,0 +1,70 @@
+"""The paper's steering CNN: one camera frame to the inverse turning radius (1/m)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from bayesdrive.dropout import make_dropout, stochastic_layers
+
+
+def _conv_out(size: int, kernel: int, stride: int) -> int:
+    return (size - kernel) // stride + 1
+
+
+class SteeringNet(nn.Module):
+    """5 conv layers (5x5, strides 2,1,2,1,2) and 4 FC layers to one output, dropout after each hidden layer.
+
+    `features` (the conv stack) and `head` (the FC stack) are kept apart so samplers can reuse the
+    deterministic first convolution across MC samples.
+    """
+
+    def __init__(
+        self,
+        input_shape: Sequence[int] = (3, 66, 200),
+        conv_channels: Sequence[int] = (24, 36, 48, 64, 64),
+        conv_strides: Sequence[int] = (2, 1, 2, 1, 2),
+        kernel_size: int = 5,
+        fc_widths: Sequence[int] = (1164, 100, 50, 10),
+        dropout_kind: str = "spatial",
+        keep_prob_conv: float = 0.9,
+        keep_prob_fc: float = 0.5,
+    ) -> None:
+        super().__init__()
+        if len(conv_channels) != len(conv_strides):
+            raise ValueError("model.conv_channels and model.conv_strides must have the same length")
+        in_ch, height, width = (int(v) for v in input_shape)
+        layers: list[nn.Module] = []
+        for out_ch, stride in zip(conv_channels, conv_strides, strict=True):
+            layers += [
+                nn.Conv2d(in_ch, out_ch, kernel_size, stride),
+                nn.ReLU(inplace=True),
+                make_dropout(dropout_kind, keep_prob_conv, spatial_input=True),
+            ]
+            in_ch = out_ch
+            height, width = _conv_out(height, kernel_size, stride), _conv_out(width, kernel_size, stride)
+            if height < 1 or width < 1:
+                raise ValueError(f"model.input_shape {tuple(input_shape)} is too small for the conv stack")
+        self.features = nn.Sequential(*layers)
+        head: list[nn.Module] = [nn.Flatten()]
+        in_features = in_ch * height * width
+        for width_fc in fc_widths:
+            head += [
+                nn.Linear(in_features, width_fc),
+                nn.ReLU(inplace=True),
+                make_dropout(dropout_kind, keep_prob_fc, spatial_input=False),
+            ]
+            in_features = width_fc
+        head.append(nn.Linear(in_features, 1))
+        self.head = nn.Sequential(*head)
+        self.input_shape = (int(input_shape[0]), int(input_shape[1]), int(input_shape[2]))
+        self.flat_features = in_ch * height * width
+
+    @property
+    def stochastic(self) -> bool:
+        return bool(stochastic_layers(self))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.features(x)).squeeze(-1)

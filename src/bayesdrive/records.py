@@ -1,0 +1,67 @@
+"""The job record `metrics.json`: one stable schema that sweeps, reports and searches read."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+import bayesdrive
+
+SCHEMA_KEYS = ("status", "seed", "config_hash", "version")
+
+
+def config_hash(cfg: DictConfig) -> str:
+    """Hash of the resolved config without seed and paths: all seeds of one setting share it."""
+    container = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(container, dict)
+    for key in ("seed", "paths", "trial", "ckpt_path"):
+        container.pop(key, None)
+    blob = json.dumps(container, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:12]
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe: NaN and infinities become null."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def atomic_write_json(path: str | os.PathLike, payload: dict[str, Any]) -> None:
+    """Write through a temp file and rename, so readers never see half a record."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(_clean(payload), f, indent=2, allow_nan=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def job_record(cfg: DictConfig, status: str, **sections: Any) -> dict[str, Any]:
+    return {
+        "status": status,
+        "seed": int(cfg.seed),
+        "config_hash": config_hash(cfg),
+        "version": bayesdrive.__version__,
+    } | sections
+
+
+def read_record(path: str | os.PathLike) -> dict[str, Any]:
+    with open(path) as f:
+        return json.load(f)
