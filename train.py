@@ -1,22 +1,45 @@
 """Train the steering network: `python train.py [overrides]`, `python train.py -m dropout=spatial,element`."""
 
+import math
+import os
 import sys
+import warnings
 
 import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from bayesdrive.config import ConfigError
+from bayesdrive.distributed import remember_entry
 from bayesdrive.training import metric_value, train
+
+# conf/hydra/launcher/joblib.yaml is checked against the plugin's schema of the same name, as intended.
+warnings.filterwarnings("ignore", message="(?s).*validated against ConfigStore schema", category=UserWarning)
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def main(cfg: DictConfig) -> float | None:
+    if os.environ.get("OMP_NUM_THREADS"):  # hydra/launcher=joblib: loky sets it to cores // n_jobs per job
+        torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
+    multirun = HydraConfig.get().mode == RunMode.MULTIRUN
     try:
         record = train(cfg)
-    except ConfigError as err:
-        sys.exit(f"error: {err}")
+    except Exception as err:
+        if not multirun:  # a single run fails loudly; its metrics.json already says why
+            if isinstance(err, ConfigError):
+                sys.exit(f"error: {err}")
+            raise
+        print(f"error: job {HydraConfig.get().job.num} failed: {err}", file=sys.stderr)
+        return math.nan  # the record is written; the sweep goes on
+    if record["status"] != "completed":
+        if not multirun:
+            sys.exit(f"error: run {record['status']}: {record.get('error', '')}")
+        return math.nan
     return metric_value(record, cfg.optimized_metric)
 
 
 if __name__ == "__main__":
+    remember_entry(__file__)  # DDP child ranks re-run this app (bayesdrive.distributed)
     main()

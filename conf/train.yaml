@@ -4,6 +4,7 @@ defaults:
   - _self_
   - dropout: spatial
   - model: steering
+  - vehicle: generic   # before data: a data config may override it (udacity_ch2 -> mkz)
   - data: synthetic
   - trainer: cpu
   - logger: csv
@@ -11,6 +12,7 @@ defaults:
   - paths: default
   - hydra: default
   - experiment: null
+  - hparams_search: null   # Optuna search: hparams_search=steering (docs/SEARCH.md)
   - debug: null
 
 task_name: train
@@ -30,3 +32,5 @@ mc:
   fit_tau: false     # fit tau_inv by minimising validation NLL after training
   precision: auto    # auto | fp32 | bf16 | fp16 (auto: bf16 where the hardware has it)
   channels_last: true
+  method: auto       # auto | batched | factored (auto: factored conv2 where conv dropout is per channel)
+  compile: false     # torch.compile the sampler (pays a one-off compile per input shape)

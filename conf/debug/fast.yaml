@@ -10,6 +10,7 @@ data:
     val_drives: 1
     test_drives: 1
     frames_per_drive: 16
+    frame_spacing_m: 6.0
 mc:
   samples: 4
   val_samples: 2

@@ -6,3 +6,7 @@ sweep:
   subdir: ${hydra.job.num}
 job:
   chdir: false
+callbacks:
+  # After each job: wait for its DDP child ranks, close the process group (bayesdrive.distributed).
+  ddp_cleanup:
+    _target_: bayesdrive.distributed.DDPJobCleanup

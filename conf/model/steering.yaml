@@ -1,7 +1,12 @@
+defaults:
+  - optimizer: adam
+  - _self_
+
 _target_: bayesdrive.models.SteeringModule
 _convert_: all
 seed: ${seed}
 mc: ${mc}
+dropout_warmup_epochs: ${dropout.warmup_epochs}
 
 net:
   _target_: bayesdrive.models.SteeringNet
@@ -13,13 +18,5 @@ net:
   dropout_kind: ${dropout.kind}
   keep_prob_conv: ${dropout.keep_prob.conv}
   keep_prob_fc: ${dropout.keep_prob.fc}
-
-optimizer:
-  _target_: torch.optim.SGD
-  _partial_: true
-  lr: 0.05
-  momentum: 0.9
-  weight_decay: 0.0
-  nesterov: false
 
 scheduler: null

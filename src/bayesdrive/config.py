@@ -33,12 +33,14 @@ class KeepProb:
 class DropoutConfig:
     kind: str = "spatial"
     keep_prob: KeepProb = field(default_factory=KeepProb)
+    warmup_epochs: float = 0.0
 
     def __post_init__(self) -> None:
         _check(self.kind in KINDS, "dropout.kind", f"one of {', '.join(KINDS)}", self.kind)
         for layer in ("conv", "fc"):
             p = getattr(self.keep_prob, layer)
             _check(0.0 < p <= 1.0, f"dropout.keep_prob.{layer}", "in (0, 1]", p)
+        _check(self.warmup_epochs >= 0.0, "dropout.warmup_epochs", ">= 0", self.warmup_epochs)
 
 
 @dataclass
@@ -50,6 +52,8 @@ class MCConfig:
     fit_tau: bool = False
     precision: str = "auto"
     channels_last: bool = True
+    method: str = "auto"
+    compile: bool = False
 
     def __post_init__(self) -> None:
         for key in ("samples", "val_samples", "chunk"):
@@ -57,13 +61,15 @@ class MCConfig:
         _check(self.tau_inv >= 0.0, "mc.tau_inv", ">= 0", self.tau_inv)
         _check(self.precision in ("auto", "fp32", "bf16", "fp16"), "mc.precision",
                "one of auto, fp32, bf16, fp16", self.precision)
+        _check(self.method in ("auto", "batched", "factored"), "mc.method", "one of auto, batched, factored",
+               self.method)
 
 
 @dataclass
 class TrainConfig:
     task_name: str = "train"
     seed: int = 0
-    optimized_metric: str = "val/rmse"
+    optimized_metric: Any = "val/rmse"  # "<split>/<metric>", or a list of them (multi-objective search)
     ckpt_path: str | None = None
     train: bool = True
     test: bool = True
@@ -71,6 +77,7 @@ class TrainConfig:
     mc: MCConfig = field(default_factory=MCConfig)
     model: Any = None
     data: Any = None
+    vehicle: Any = None  # steering geometry of the logs' car (conf/vehicle)
     trainer: Any = None
     logger: Any = None
     callbacks: Any = None
@@ -88,6 +95,11 @@ def validate(cfg: DictConfig) -> None:
     for key in ("dropout", "mc"):
         OmegaConf.to_object(cfg[key])
     _check(cfg.seed >= 0, "seed", ">= 0", cfg.seed)
+    _check(cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
+           "mc.method", "auto or batched with per-element dropout (factored needs spatial)", cfg.mc.method)
+    wandb_mode = OmegaConf.select(cfg, "logger.wandb.mode")
+    _check(wandb_mode in (None, "online", "offline", "disabled"), "logger.wandb.mode",
+           "online, offline, disabled or null (null: WANDB_MODE, else online with an API key)", wandb_mode)
 
 
 register()

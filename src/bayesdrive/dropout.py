@@ -17,7 +17,11 @@ KINDS = ("element", "spatial", "gaussian", "gaussian_spatial", "none")
 
 
 class StochasticDropout(nn.Module):
-    """Base class: multiplicative noise with mean 1, switched by `training` or `mc_active`."""
+    """Base class: multiplicative noise with mean 1, switched by `training` or `mc_active`.
+
+    `warmup` in [0, 1] scales the drop rate while training (a curriculum: 0 trains without noise); MC
+    sampling always uses the full rate.
+    """
 
     per_channel: bool = False
 
@@ -27,8 +31,9 @@ class StochasticDropout(nn.Module):
             raise ValueError(f"keep_prob must be in (0, 1], got {keep_prob}")
         self.keep_prob = float(keep_prob)
         self.mc_active = False
+        self.warmup = 1.0
 
-    def noise(self, shape: torch.Size, like: torch.Tensor) -> torch.Tensor:
+    def noise(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
         raise NotImplementedError
 
     def noise_shape(self, x: torch.Tensor) -> torch.Size:
@@ -37,9 +42,13 @@ class StochasticDropout(nn.Module):
         return x.shape
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.keep_prob == 1.0 or not (self.training or self.mc_active):
+        if self.mc_active:
+            keep = self.keep_prob
+        elif self.training:
+            keep = 1.0 - (1.0 - self.keep_prob) * self.warmup
+        else:
             return x
-        return x * self.noise(self.noise_shape(x), x)
+        return x if keep == 1.0 else x * self.noise(self.noise_shape(x), x, keep)
 
     def extra_repr(self) -> str:
         return f"keep_prob={self.keep_prob}"
@@ -48,9 +57,10 @@ class StochasticDropout(nn.Module):
 class BernoulliDropout(StochasticDropout):
     """Bernoulli(p) mask with inverted scaling 1/p, so the expected activation is unchanged."""
 
-    def noise(self, shape: torch.Size, like: torch.Tensor) -> torch.Tensor:
-        mask = torch.empty(shape, dtype=like.dtype, device=like.device).bernoulli_(self.keep_prob)
-        return mask.div_(self.keep_prob)
+    def noise(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
+        keep = self.keep_prob if keep is None else keep
+        mask = torch.empty(shape, dtype=like.dtype, device=like.device).bernoulli_(keep)
+        return mask.div_(keep)
 
 
 class SpatialBernoulliDropout(BernoulliDropout):
@@ -62,8 +72,9 @@ class SpatialBernoulliDropout(BernoulliDropout):
 class GaussianDropout(StochasticDropout):
     """Multiplicative N(1, (1-p)/p) noise: the Gaussian with Bernoulli dropout's mean and variance."""
 
-    def noise(self, shape: torch.Size, like: torch.Tensor) -> torch.Tensor:
-        std = ((1.0 - self.keep_prob) / self.keep_prob) ** 0.5
+    def noise(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
+        keep = self.keep_prob if keep is None else keep
+        std = ((1.0 - keep) / keep) ** 0.5
         return torch.empty(shape, dtype=like.dtype, device=like.device).normal_(1.0, std)
 
 

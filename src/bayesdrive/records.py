@@ -47,6 +47,7 @@ def atomic_write_json(path: str | os.PathLike, payload: dict[str, Any]) -> None:
         with os.fdopen(fd, "w") as f:
             json.dump(_clean(payload), f, indent=2, allow_nan=False)
             f.write("\n")
+        os.chmod(tmp, 0o644)  # mkstemp's private mode would otherwise survive the rename
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

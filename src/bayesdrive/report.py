@@ -7,7 +7,17 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-SUMMARY_METRICS = ("rmse", "mae", "nll", "mue", "calibration_error", "z_abs", "coverage_95", "spearman", "ause")
+SUMMARY_METRICS = (
+    "rmse",
+    "mae",
+    "nll",
+    "mue",
+    "calibration_error",
+    "z_abs",
+    "coverage_95",
+    "spearman",
+    "ause",
+)
 
 
 def _fmt(value: Any) -> str:
@@ -20,8 +30,9 @@ def _fmt(value: Any) -> str:
 
 def print_summary(record: dict[str, Any], console: Console | None = None) -> None:
     console = console or Console()
-    table = Table(title=f"bayesdrive: dropout={record.get('dropout')} seed={record['seed']} "
-                        f"status={record['status']}")
+    table = Table(
+        title=f"bayesdrive: dropout={record.get('dropout')} seed={record['seed']} status={record['status']}"
+    )
     table.add_column("metric")
     splits = [s for s in ("val", "test") if record.get(s)]
     for split in splits:

@@ -1,22 +1,36 @@
-"""MC-dropout sampling: T stochastic passes from one batched forward.
+"""MC-dropout sampling: T stochastic passes of a batch as a few large batched forwards.
 
-The input batch is repeated T times, so each copy gets its own dropout masks; copies are pushed
-through in chunks of at most `chunk` frames to bound memory. The first convolution (and its ReLU)
-is deterministic, so it runs once per frame and its output is repeated.
+Frames are processed in chunks of at most `chunk` stochastic passes; within a chunk every frame is
+repeated T times (frame-major: row `b * T + t` is pass t of frame b) and each row gets its own masks.
+For the SteeringNet layout (conv/ReLU/dropout blocks, then linear/ReLU/dropout blocks) the passes run as
+a functional forward with explicit dtype and masks drawn in float32 in a fixed order, so every method
+and precision sees the same masks from the same seed. Methods:
+
+- `batched`: the first convolution (deterministic) runs once per frame, every later layer on all rows.
+- `factored`: with per-channel (spatial) noise on conv1's output, conv2 of a masked input is the
+  mask-weighted sum of conv2's per-input-channel partial convolutions; the partials cost one conv2 per
+  frame, and each pass then costs a (T x C) @ (C x H*W*O) product instead of a full conv2.
+- `auto`: `factored` where it applies, else `batched`.
+
+Other networks fall back to repeating the batch through the module with its own dropout layers.
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from scipy.optimize import minimize_scalar
 from torch import nn
 
-from bayesdrive.dropout import mc_dropout
+from bayesdrive.dropout import StochasticDropout, mc_dropout
+
+METHODS = ("auto", "batched", "factored")
 
 
 @dataclass(frozen=True)
@@ -47,12 +61,245 @@ def resolve_precision(precision: str, device: torch.device) -> torch.dtype | Non
     return None
 
 
-def _deterministic_prefix(net: nn.Module) -> tuple[nn.Module, nn.Module] | None:
-    """Split a SteeringNet's features into (conv1+ReLU, rest) when both exist."""
-    features = getattr(net, "features", None)
-    if not isinstance(features, nn.Sequential) or len(features) < 3:
+# ---- network layout ---------------------------------------------------------------------------------
+@dataclass
+class Layer:
+    """One affine op followed by ReLU (except the output layer) and an optional noise module."""
+
+    op: nn.Conv2d | nn.Linear
+    relu: bool
+    noise: StochasticDropout | None
+
+
+def _noise_of(module: nn.Module) -> StochasticDropout | None | bool:
+    """The noise module, None for Identity, False when the block is not understood."""
+    if isinstance(module, StochasticDropout):
+        return module if module.keep_prob < 1.0 else None
+    return None if isinstance(module, nn.Identity) else False
+
+
+def _blocks(seq: nn.Sequential, op_type: type) -> list[Layer] | None:
+    mods = list(seq)
+    if len(mods) % 3:
         return None
-    return features[:2], features[2:]
+    layers = []
+    for op, act, drop in zip(mods[0::3], mods[1::3], mods[2::3], strict=True):
+        noise = _noise_of(drop)
+        if not isinstance(op, op_type) or not isinstance(act, nn.ReLU) or noise is False:
+            return None
+        layers.append(Layer(op, True, noise))  # type: ignore[arg-type]
+    return layers
+
+
+def parse_layers(net: nn.Module) -> tuple[list[Layer], list[Layer]] | None:
+    """(conv layers, linear layers) of a SteeringNet-shaped module, or None for any other network."""
+    features, head = getattr(net, "features", None), getattr(net, "head", None)
+    if not isinstance(features, nn.Sequential) or not isinstance(head, nn.Sequential) or len(head) < 2:
+        return None
+    convs = _blocks(features, nn.Conv2d)
+    mods = list(head)
+    if not convs or not isinstance(mods[0], nn.Flatten) or not isinstance(mods[-1], nn.Linear):
+        return None
+    fcs = _blocks(nn.Sequential(*mods[1:-1]), nn.Linear)
+    if fcs is None:
+        return None
+    if any(c.op.padding_mode != "zeros" or isinstance(c.op.padding, str) for c in convs):
+        return None
+    return convs, [*fcs, Layer(mods[-1], False, None)]
+
+
+def factored_applies(convs: list[Layer]) -> bool:
+    """conv2 can be factored when conv1's noise is per channel (or absent) and conv2 is a plain conv."""
+    if len(convs) < 2 or convs[1].op.groups != 1:
+        return False
+    noise = convs[0].noise
+    return noise is None or noise.per_channel
+
+
+def resolve_method(method: str, net: nn.Module) -> str:
+    """The method that runs: `auto` -> factored where it applies; `generic` for non-SteeringNet nets."""
+    if method not in METHODS:
+        raise ValueError(f"mc.method must be one of {', '.join(METHODS)}, got {method!r}")
+    layout = parse_layers(net)
+    if layout is None:
+        return "generic"
+    if method == "factored" and not factored_applies(layout[0]):
+        raise ValueError("mc.method=factored needs per-channel (spatial) dropout on the conv layers")
+    if method == "auto":
+        return "factored" if factored_applies(layout[0]) else "batched"
+    return method
+
+
+# ---- weights in the compute dtype, cached across calls ------------------------------------------------
+Weights = list[tuple[torch.Tensor, torch.Tensor | None]]
+_PREPARED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _layout(op: nn.Module, w: torch.Tensor) -> torch.Tensor:
+    return w.t().contiguous() if isinstance(op, nn.Linear) else w
+
+
+def prepared_weights(net: nn.Module, layers: list[Layer], dtype: torch.dtype) -> Weights:
+    """(weight, bias) per layer in `dtype`; recast only when a parameter changed (its version moved).
+
+    Linear weights are stored transposed and contiguous, (in, out): addmm on that layout is several
+    times faster on CPU than F.linear's transposed view in bf16.
+    """
+    params = [(layer.op.weight, layer.op.bias) for layer in layers]
+    stamp = tuple((w._version, w.data_ptr(), None if b is None else b._version) for w, b in params)
+    cache = _PREPARED.setdefault(net, {})
+    hit = cache.get(dtype)
+    if hit is None or hit[0] != stamp:
+        cast = [
+            (_layout(layer.op, w.detach().to(dtype)), None if b is None else b.detach().to(dtype))
+            for layer, (w, b) in zip(layers, params, strict=True)
+        ]
+        hit = cache[dtype] = (stamp, cast)
+    return hit[1]
+
+
+# ---- masks ------------------------------------------------------------------------------------------
+def _conv_hw(op: nn.Conv2d, hw: tuple[int, int]) -> tuple[int, int]:
+    return tuple(  # type: ignore[return-value]
+        (hw[i] + 2 * op.padding[i] - op.dilation[i] * (op.kernel_size[i] - 1) - 1) // op.stride[i] + 1
+        for i in range(2)
+    )
+
+
+def draw_masks(layers: list[Layer], rows: int, hw: tuple[int, int], device: torch.device) -> list:
+    """Noise per layer for `rows` passes, in float32, in layer order (None where a layer has none)."""
+    like = torch.empty(0, device=device)
+    masks = []
+    for layer in layers:
+        op = layer.op
+        if isinstance(op, nn.Conv2d):
+            hw = _conv_hw(op, hw)
+            channels, spatial = op.out_channels, hw
+        else:
+            channels, spatial = op.out_features, ()
+        if layer.noise is None:
+            masks.append(None)
+            continue
+        shape = (
+            (rows, channels, *([1] * len(spatial))) if layer.noise.per_channel else (rows, channels, *spatial)
+        )
+        masks.append(layer.noise.noise(torch.Size(shape), like))
+    return masks
+
+
+# ---- the functional forward --------------------------------------------------------------------------
+def _activate(z: torch.Tensor, relu: bool, mask: torch.Tensor | None) -> torch.Tensor:
+    if relu:
+        z = z.relu_()
+    return z if mask is None else z.mul_(mask)
+
+
+def _factored_conv2(
+    op: nn.Conv2d,
+    weight: torch.Tensor,
+    bias: torch.Tensor | None,
+    h: torch.Tensor,
+    m: torch.Tensor,
+    channels_last: bool,
+) -> torch.Tensor:
+    """conv2(m * h) for each row of masks m (frames * copies, Cin), from per-input-channel partials of h."""
+    frames, cin, height, width = h.shape
+    copies = m.shape[0] // frames
+    out_h, out_w = _conv_hw(op, (height, width))
+    kk = op.kernel_size[0] * op.kernel_size[1]
+    cols = F.unfold(h, op.kernel_size, op.dilation, op.padding, op.stride).view(
+        frames, cin, kk, out_h * out_w
+    )
+    weight = weight.reshape(op.out_channels, cin, kk)
+    if channels_last:  # partials (F, Cin, L, O): each pass's sum comes out NHWC
+        partials = torch.matmul(cols.transpose(2, 3), weight.permute(1, 2, 0))
+    else:  # partials (F, Cin, O, L): NCHW
+        partials = torch.matmul(weight.permute(1, 0, 2), cols)
+    z = torch.matmul(m.view(frames, copies, cin), partials.reshape(frames, cin, -1))  # (F, copies, L*O)
+    if channels_last:
+        z = z.view(frames * copies, out_h, out_w, op.out_channels).permute(0, 3, 1, 2)
+    else:
+        z = z.view(frames * copies, op.out_channels, out_h, out_w)
+    return z if bias is None else z.add_(bias.view(1, -1, 1, 1))
+
+
+def sampled_forward(
+    layers: list[Layer],
+    weights: Weights,
+    x: torch.Tensor,
+    masks: list,
+    copies: int,
+    factored: bool,
+    channels_last: bool,
+) -> torch.Tensor:
+    """(frames * copies,) outputs, frame-major, of `copies` passes of each frame of `x` with these masks.
+
+    `x`, `weights` and `masks` are in the compute dtype; conv layers first, then linear layers.
+    """
+    if channels_last:
+        x = x.contiguous(memory_format=torch.channels_last)
+    convs = [i for i, layer in enumerate(layers) if isinstance(layer.op, nn.Conv2d)]
+    w, b = weights[0]
+    a = F.conv2d(
+        x, w, b, layers[0].op.stride, layers[0].op.padding, layers[0].op.dilation, layers[0].op.groups
+    ).relu_()  # deterministic: once per frame
+    start = 1
+    if factored:
+        m = masks[0]
+        if m is None:
+            m = torch.ones(a.shape[0] * copies, a.shape[1], dtype=a.dtype, device=a.device)
+        z = _factored_conv2(layers[1].op, *weights[1], a, m.reshape(m.shape[0], -1), channels_last)
+        a, start = _activate(z, True, masks[1]), 2
+    else:
+        a = _activate(a.repeat_interleave(copies, dim=0), False, masks[0])
+    for i in range(start, len(layers)):
+        layer, (w, b) = layers[i], weights[i]
+        op = layer.op
+        if i in convs:
+            z = F.conv2d(a, w, b, op.stride, op.padding, op.dilation, op.groups)
+        else:
+            a = a if a.dim() == 2 else a.reshape(a.shape[0], -1)
+            z = a @ w if b is None else torch.addmm(b, a, w)
+        a = _activate(z, layer.relu, masks[i])
+    return a.reshape(-1).float()
+
+
+_COMPILED: dict[str, object] = {}
+
+
+def _compiled_forward() -> object:
+    """sampled_forward through torch.compile, built once per process (dynamo recompiles per shape)."""
+    if "forward" not in _COMPILED:
+        _COMPILED["forward"] = torch.compile(sampled_forward, dynamic=False)
+    return _COMPILED["forward"]
+
+
+def _layered_chunk(
+    net: nn.Module,
+    layers: list[Layer],
+    x: torch.Tensor,
+    copies: int,
+    factored: bool,
+    dtype: torch.dtype,
+    channels_last: bool,
+    compiled: bool = False,
+) -> torch.Tensor:
+    masks = draw_masks(layers, x.shape[0] * copies, tuple(x.shape[2:]), x.device)
+    masks = [None if m is None else m.to(dtype) for m in masks]
+    forward = _compiled_forward() if compiled else sampled_forward
+    weights = prepared_weights(net, layers, dtype)
+    return forward(layers, weights, x.to(dtype), masks, copies, factored, channels_last)  # type: ignore[operator]
+
+
+def _generic_chunk(
+    net: nn.Module, x: torch.Tensor, copies: int, dtype: torch.dtype | None, channels_last: bool
+) -> torch.Tensor:
+    """Any network: repeat the frames and let its own dropout modules draw the noise."""
+    if channels_last and x.dim() == 4:
+        x = x.contiguous(memory_format=torch.channels_last)
+    autocast = torch.autocast(x.device.type, dtype=dtype) if dtype else contextlib.nullcontext()
+    with mc_dropout(net), autocast:
+        return net(x.repeat_interleave(copies, dim=0)).reshape(-1).float()
 
 
 @torch.no_grad()
@@ -63,31 +310,46 @@ def mc_samples(
     chunk: int = 512,
     precision: str = "fp32",
     channels_last: bool = False,
+    method: str = "auto",
+    compile: bool = False,
 ) -> torch.Tensor:
-    """T stochastic outputs per frame, shape (T, B), float32; dropout active, the net otherwise as it is."""
+    """T stochastic outputs per frame, shape (T, B), float32; dropout active, the net otherwise as it is.
+
+    A chunk holds `max(1, chunk // T)` frames with all their T passes (T > chunk splits the passes).
+    Same seed, chunk and method give the same masks whatever the precision or memory format.
+    `compile` runs the layered forward through torch.compile (compiled once per input shape).
+    """
     if samples < 1:
         raise ValueError(f"mc.samples must be >= 1, got {samples}")
+    if chunk < 1:
+        raise ValueError(f"mc.chunk must be >= 1, got {chunk}")
+    run = resolve_method(method, net)
     dtype = resolve_precision(precision, x.device)
-    if channels_last:
-        x = x.contiguous(memory_format=torch.channels_last)
-    autocast = (
-        torch.autocast(device_type=x.device.type, dtype=dtype) if dtype else contextlib.nullcontext()
-    )
-    batch = x.shape[0]
-    per_chunk = max(1, chunk // batch)  # MC copies per forward
-    split = _deterministic_prefix(net)
+    layout = parse_layers(net) if run != "generic" else None
+    layers = None if layout is None else layout[0] + layout[1]
+    frames_per_chunk = max(1, chunk // samples)
+    copies_per_chunk = min(samples, chunk)
     outputs = []
-    with mc_dropout(net), autocast:
-        first = split[0](x) if split else x
-        for start in range(0, samples, per_chunk):
-            copies = min(per_chunk, samples - start)
-            rep = first.repeat(copies, *([1] * (first.dim() - 1)))
-            if split:
-                out = net.head(split[1](rep)).squeeze(-1)
+    for f0 in range(0, x.shape[0], frames_per_chunk):
+        xs = x[f0 : f0 + frames_per_chunk]
+        parts = []
+        for t0 in range(0, samples, copies_per_chunk):
+            copies = min(copies_per_chunk, samples - t0)
+            if layers is None:
+                out = _generic_chunk(net, xs, copies, dtype, channels_last)
             else:
-                out = net(rep)
-            outputs.append(out.float().view(copies, batch))
-    return torch.cat(outputs, dim=0)
+                out = _layered_chunk(
+                    net, layers, xs, copies, run == "factored", dtype or torch.float32, channels_last, compile
+                )
+            parts.append(out.view(xs.shape[0], copies))
+        outputs.append(torch.cat(parts, dim=1))
+    return torch.cat(outputs, dim=0).t().contiguous()
+
+
+def naive_samples(net: nn.Module, x: torch.Tensor, samples: int) -> torch.Tensor:
+    """The textbook MC dropout: a Python loop of T fp32 forwards of the batch. Reference for speed only."""
+    with torch.no_grad(), mc_dropout(net):
+        return torch.stack([net(x).reshape(-1).float() for _ in range(samples)])
 
 
 def moments(samples: torch.Tensor, tau_inv: float = 0.0) -> Predictive:

@@ -4,20 +4,25 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import hydra
 import lightning.pytorch as pl
 import numpy as np
-from lightning.pytorch.callbacks import ModelCheckpoint
+import optuna
+from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from bayesdrive.config import validate
+from bayesdrive.data.report import data_sections
+from bayesdrive.distributed import is_rank_zero
 from bayesdrive.metrics import convergence_summary
 from bayesdrive.models import SteeringModule
 from bayesdrive.records import atomic_write_json, job_record
 from bayesdrive.report import print_summary
+from bayesdrive.tracking import finish_runs
 
 log = logging.getLogger(__name__)
 
@@ -42,21 +47,59 @@ def _save_predictions(output_dir: Path, results: dict[str, dict[str, Any]]) -> N
         np.savez(folder / f"{split}.npz", **result["arrays"])
 
 
+# The one place that maps an exception escaping a job to the status its record gets; anything else is
+# "failed". Extend it with more specific classes first (isinstance, first match wins).
+FAILURE_STATUSES: list[tuple[type[BaseException], str]] = [(optuna.TrialPruned, "pruned")]
+
+
+def _trial_callbacks(cfg: DictConfig) -> list[pl.Callback]:
+    """A job that is an Optuna trial (`trial` set by the sweeper) reports per epoch and may be pruned."""
+    if not cfg.get("trial"):
+        return []
+    from bayesdrive.search.pruning import OptunaPruning
+
+    return [OptunaPruning(**cfg.trial, monitor=cfg.optimized_metric)]
+
+
+def failure_status(err: BaseException) -> str:
+    return next((status for cls, status in FAILURE_STATUSES if isinstance(err, cls)), "failed")
+
+
 def train(cfg: DictConfig) -> dict[str, Any]:
-    """Run the job described by `cfg`; returns the record written to `metrics.json`."""
-    validate(cfg)
+    """Run the job described by `cfg`; returns the record written to `metrics.json`.
+
+    A job that raises still leaves a record (status from `failure_status`, the error in one line), so a
+    sweep's report can say why it is missing; the exception is then re-raised for the caller to handle.
+    """
     output_dir = Path(cfg.paths.output_dir)
     started = time.time()
+    try:
+        validate(cfg)
+        return _train(cfg, output_dir, started)
+    except Exception as err:
+        if is_rank_zero():  # a DDP child rank's failure must not replace rank 0's record
+            atomic_write_json(output_dir / "metrics.json", _failure_record(cfg, err, started))
+        raise
+
+
+def _failure_record(cfg: DictConfig, err: BaseException, started: float) -> dict[str, Any]:
+    message = " ".join(f"{type(err).__name__}: {err}".split())[:1000]
+    return job_record(cfg, failure_status(err), dropout=OmegaConf.select(cfg, "dropout.kind"), error=message,
+                      runtime_s=round(time.time() - started, 2))
+
+
+def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
     pl.seed_everything(cfg.seed, workers=True)
 
     datamodule = hydra.utils.instantiate(cfg.data)
     model: SteeringModule = hydra.utils.instantiate(cfg.model)
     model.set_label_statistics(*datamodule.train_label_stats())
     model.run_config = OmegaConf.to_container(cfg, resolve=True)  # type: ignore[assignment]
-    trainer: pl.Trainer = hydra.utils.instantiate(
-        cfg.trainer, callbacks=_instantiate_all(cfg.get("callbacks")), logger=_instantiate_all(cfg.get("logger"))
-        or False
-    )
+    loggers = _instantiate_all(cfg.get("logger"))
+    callbacks = _instantiate_all(cfg.get("callbacks")) + _trial_callbacks(cfg)
+    if not loggers:  # an LR monitor has nothing to write to without a logger (Lightning refuses it)
+        callbacks = [cb for cb in callbacks if not isinstance(cb, LearningRateMonitor)]
+    trainer: pl.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
 
     status = "completed"
     ckpt = cfg.ckpt_path
@@ -84,15 +127,21 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         runtime_s=round(time.time() - started, 2),
         checkpoint=ckpt,
     )
+    if status == "diverged":
+        record["error"] = f"non-finite training loss in epoch {trainer.current_epoch + 1}; training stopped"
     if trainer.is_global_zero:
+        record |= data_sections(datamodule, results, output_dir, trainer.loggers)
         _save_predictions(output_dir, results)
         atomic_write_json(output_dir / "metrics.json", record)
         print_summary(record)
+    finish_runs(trainer, record)  # each job closes its own W&B run (a multirun's next job opens a new one)
     return record
 
 
-def metric_value(record: dict[str, Any], name: str) -> float | None:
-    """`val/rmse` -> record['val']['rmse']; None for a missing or null metric."""
+def metric_value(record: dict[str, Any], name: str | Sequence[str]) -> float | list[float | None] | None:
+    """`val/rmse` -> record['val']['rmse']; None for a missing or null metric; a list of names -> a list."""
+    if not isinstance(name, str):
+        return [metric_value(record, n) for n in name]  # type: ignore[misc]
     section, _, key = name.partition("/")
     value = record.get(section, {}).get(key)
     return None if value is None else float(value)

@@ -1,18 +1,78 @@
-"""Uncertainty-weighted shared control: u = (1 - s) u_net + s u_human, s = clip(kappa * Var, 0, 1)."""
+"""Uncertainty-weighted shared control: u = (1 - s) u_net + s u_human, s = clip(kappa * Var, 0, 1).
+
+`human_share` is the paper's rule; `mode` picks a variant: `sigma` grows with the predictive standard
+deviation instead of the variance, `smooth` saturates softly, s = 1 - exp(-kappa * Var), so small
+variances already hand over a little and s never jumps to exactly 1. kappa = inf is the human-only
+baseline (s = 1 everywhere), kappa = 0 the network-only one (s = 0).
+"""
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from bayesdrive.config import ConfigError
 
-def human_share(var: ArrayLike, kappa: float) -> np.ndarray:
+SHARE_MODES = ("variance", "sigma", "smooth")
+
+
+def human_share(var: ArrayLike, kappa: float, mode: str = "variance") -> np.ndarray:
     """The human's share s of the command: grows with the network's predictive variance."""
-    if kappa < 0:
+    if not kappa >= 0:
         raise ValueError(f"control.kappa must be >= 0, got {kappa}")
-    return np.clip(kappa * np.asarray(var, dtype=np.float64), 0.0, 1.0)
+    if mode not in SHARE_MODES:
+        raise ValueError(f"control.share must be one of {', '.join(SHARE_MODES)}, got {mode!r}")
+    var = np.maximum(np.asarray(var, dtype=np.float64), 0.0)
+    if math.isinf(kappa):
+        return np.ones_like(var)
+    if kappa == 0:
+        return np.zeros_like(var)
+    if mode == "sigma":
+        return np.clip(kappa * np.sqrt(var), 0.0, 1.0)
+    if mode == "smooth":
+        return -np.expm1(-kappa * var)
+    return np.clip(kappa * var, 0.0, 1.0)
 
 
-def blend(u_net: ArrayLike, u_human: ArrayLike, var: ArrayLike, kappa: float) -> np.ndarray:
-    s = human_share(var, kappa)
+def blend(
+    u_net: ArrayLike, u_human: ArrayLike, var: ArrayLike, kappa: float, mode: str = "variance"
+) -> np.ndarray:
+    s = human_share(var, kappa, mode)
     return (1.0 - s) * np.asarray(u_net, dtype=np.float64) + s * np.asarray(u_human, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class ShareRule:
+    """s from a variance in (1/m)^2: the variance is first expressed in `var_unit`, so kappa is unitless.
+
+    `var_unit` defaults to the square of the network's label scale (the RMS road curvature it was
+    trained on): Var = var_unit means the network is as unsure as the signal is large.
+    """
+
+    kappa: float
+    mode: str = "variance"
+    var_unit: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.kappa >= 0:
+            raise ConfigError(f"control.kappa must be >= 0 (inf for human only), got {self.kappa!r}")
+        if self.mode not in SHARE_MODES:
+            raise ConfigError(f"control.share must be one of {', '.join(SHARE_MODES)}, got {self.mode!r}")
+        if not self.var_unit > 0:
+            raise ConfigError(f"control.var_unit must be > 0, got {self.var_unit!r}")
+
+    @property
+    def policy(self) -> str:
+        """network (kappa = 0), human (kappa = inf) or shared."""
+        return "network" if self.kappa == 0 else "human" if math.isinf(self.kappa) else "shared"
+
+    def share(self, var: ArrayLike) -> np.ndarray:
+        return human_share(np.asarray(var, dtype=np.float64) / self.var_unit, self.kappa, self.mode)
+
+    def blend(self, u_net: ArrayLike, u_human: ArrayLike, var: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """(u, s): the blended command and the human share used."""
+        s = self.share(var)
+        return (1.0 - s) * np.asarray(u_net, dtype=np.float64) + s * np.asarray(u_human, dtype=np.float64), s

@@ -1,5 +1,15 @@
 from bayesdrive.data.datamodule import DrivingDataModule, FrameDataset
-from bayesdrive.data.frames import FrameSet
+from bayesdrive.data.frames import DataError, FrameSet
+from bayesdrive.data.logsource import LogSource
 from bayesdrive.data.synthetic import SyntheticSource
+from bayesdrive.data.vehicle import Vehicle
 
-__all__ = ["DrivingDataModule", "FrameDataset", "FrameSet", "SyntheticSource"]
+__all__ = [
+    "DataError",
+    "DrivingDataModule",
+    "FrameDataset",
+    "FrameSet",
+    "LogSource",
+    "SyntheticSource",
+    "Vehicle",
+]

@@ -25,7 +25,10 @@ def cache_key(spec: Mapping[str, Any]) -> str:
 
 
 def cached_arrays(
-    cache_dir: str | os.PathLike, name: str, spec: Mapping[str, Any], build: Callable[[], dict[str, np.ndarray]]
+    cache_dir: str | os.PathLike,
+    name: str,
+    spec: Mapping[str, Any],
+    build: Callable[[], dict[str, np.ndarray]],
 ) -> dict[str, np.ndarray]:
     """Arrays for `spec`, built by `build()` on the first call and memory-mapped afterwards."""
     root = Path(cache_dir)

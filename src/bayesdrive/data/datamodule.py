@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import json
+import logging
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
 from typing import Protocol
 
 import lightning.pytorch as pl
@@ -10,8 +13,13 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
-from bayesdrive.data.frames import FrameSet
+from bayesdrive.data.augment import Augment
+from bayesdrive.data.frames import SPLITS, DataError, FrameSet
+from bayesdrive.data.labels import inverse_density_weights, label_histograms, plot_histograms
+from bayesdrive.data.preprocess import to_color
 from bayesdrive.seeding import derived_seed
+
+log = logging.getLogger(__name__)
 
 
 class FrameSource(Protocol):
@@ -19,40 +27,76 @@ class FrameSource(Protocol):
 
 
 class FrameDataset(Dataset):
-    """Frames of one split as (image in [-1, 1], CHW float32; curvature label; global frame index)."""
+    """Frames of one split as (image in [-1, 1], CHW float32; curvature label; global frame index).
 
-    def __init__(self, frames: FrameSet, indices: np.ndarray) -> None:
+    An item key is a position, or (position, epoch) from an augmenting sampler: the augmentation draw
+    then depends only on (seed, epoch, frame index), never on which worker process loads the frame.
+    """
+
+    def __init__(
+        self,
+        frames: FrameSet,
+        indices: np.ndarray,
+        augment: Augment | None = None,
+        seed: int = 0,
+        color: str = "rgb",
+    ) -> None:
         self.frames = frames
         self.indices = indices
+        self.augment, self.seed, self.color = augment, seed, color
 
     def __len__(self) -> int:
         return len(self.indices)
 
-    def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor, int]:
+    def __getitem__(self, key: int | tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor, int]:
+        i, epoch = key if isinstance(key, tuple) else (key, None)
         j = int(self.indices[i])
-        image = torch.from_numpy(np.array(self.frames.frames[j])).permute(2, 0, 1)
+        image, label = np.array(self.frames.frames[j]), float(self.frames.labels[j])
+        if self.augment is not None and epoch is not None:
+            image, label = self.augment(image, label, self.augment.rng(self.seed, epoch, j))
+        image = torch.from_numpy(to_color(image, self.color)).permute(2, 0, 1)
         image = image.float().div_(127.5).sub_(1.0)
-        return image, torch.tensor(float(self.frames.labels[j])), j
+        return image, torch.tensor(label), j
 
 
 class EpochShuffleSampler(Sampler[int]):
-    """A fresh permutation per epoch, derived from (seed, epoch): the order survives a resume."""
+    """A fresh permutation per epoch, derived from (seed, epoch): the order survives a resume.
 
-    def __init__(self, size: int, seed: int) -> None:
+    With `weights`, draws `size` positions with replacement (rebalancing); with `with_epoch`, yields
+    (position, epoch) so the dataset can seed its augmentation from them.
+    """
+
+    def __init__(
+        self, size: int, seed: int, weights: np.ndarray | None = None, with_epoch: bool = False
+    ) -> None:
         self.size, self.seed, self.epoch = size, seed, 0
+        self.weights = None if weights is None else torch.as_tensor(weights, dtype=torch.float64)
+        self.with_epoch = with_epoch
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
 
     def __iter__(self) -> Iterator[int]:
         g = torch.Generator().manual_seed(derived_seed(self.seed, "order", self.epoch))
-        return iter(torch.randperm(self.size, generator=g).tolist())
+        if self.weights is None:
+            order = torch.randperm(self.size, generator=g).tolist()
+        else:
+            order = torch.multinomial(self.weights, self.size, replacement=True, generator=g).tolist()
+        return iter([(i, self.epoch) for i in order] if self.with_epoch else order)
 
     def __len__(self) -> int:
         return self.size
 
 
 class DrivingDataModule(pl.LightningDataModule):
+    """Splits, loaders and the data report of a source.
+
+    `augment` (train only) and `rebalance` (inverse-density sampling over curvature bins) are off by
+    default. `holdout` ({tag: [values]}) moves frames of those conditions out of train and val into
+    test, for the out-of-distribution check. `root` and `on_bad_frame` are read by log sources through
+    interpolation (`${data.root}`), so they can be set as `data.root=...` on the command line.
+    """
+
     def __init__(
         self,
         source: FrameSource,
@@ -62,29 +106,63 @@ class DrivingDataModule(pl.LightningDataModule):
         eval_batch_size: int = 100,
         num_workers: int = 0,
         seed: int = 0,
+        color: str = "rgb",
+        augment: Augment | None = None,
+        rebalance: bool = False,
+        holdout: Mapping[str, Sequence[str]] | None = None,
+        root: str | None = None,
+        on_bad_frame: str = "error",
     ) -> None:
         super().__init__()
         self.source, self.cache_dir = source, cache_dir
         self.image_shape = tuple(int(v) for v in image_shape)
         self.batch_size, self.eval_batch_size = batch_size, eval_batch_size
         self.num_workers, self.seed = num_workers, seed
+        self.color, self.augment, self.rebalance = color, augment, rebalance
+        self.holdout = {str(k): [str(v) for v in vs] for k, vs in (holdout or {}).items()}
+        self.root, self.on_bad_frame = root, on_bad_frame
         self.frames: FrameSet | None = None
+        self.heldout: np.ndarray | None = None  # per frame: of a held-out condition
+        to_color(np.zeros((1, 1, 3), np.uint8), color)  # rejects an unknown colour space now
 
     def setup(self, stage: str | None = None) -> None:
-        if self.frames is None:
-            self.frames = self.source.load(self.cache_dir)
-            shape = self.frames.frames.shape[1:]
-            if (shape[2], shape[0], shape[1]) != self.image_shape:
-                raise ValueError(f"data.image_shape is {list(self.image_shape)} but the source gives "
-                                 f"frames of {shape[0]}x{shape[1]}x{shape[2]} (HxWxC)")
-            for split in ("train", "val", "test"):
-                if not len(self.frames.indices(split)):
-                    raise ValueError(f"data split {split!r} is empty")
+        if self.frames is not None:
+            return
+        frames = self.source.load(self.cache_dir)
+        shape = frames.frames.shape[1:]
+        if (shape[2], shape[0], shape[1]) != self.image_shape:
+            raise DataError(
+                f"data.image_shape is {list(self.image_shape)} but the source gives "
+                f"frames of {shape[0]}x{shape[1]}x{shape[2]} (HxWxC)"
+            )
+        self.heldout = self._hold_out(frames)
+        for split in SPLITS:
+            if not len(frames.indices(split)):
+                raise DataError(
+                    f"data split {split!r} is empty ({len(frames.labels)} frames, "
+                    f"{len(np.unique(frames.drive))} drives): adjust the split ratios or block_s"
+                )
+        self.frames = frames
 
-    def dataset(self, split: str) -> FrameDataset:
+    def _hold_out(self, frames: FrameSet) -> np.ndarray:
+        mask = np.zeros(len(frames.labels), dtype=bool)
+        for key, values in self.holdout.items():
+            if key not in frames.tags:
+                raise DataError(
+                    f"data.holdout: {key!r} is not a condition tag of this source "
+                    f"(tags: {', '.join(frames.tags) or 'none'})"
+                )
+            mask |= np.isin(frames.tags[key], values)
+        if mask.any():
+            frames.split = np.where(mask & np.isin(frames.split, ("train", "val")), "test", frames.split)
+        return mask
+
+    def dataset(self, split: str, train: bool = False) -> FrameDataset:
         self.setup()
         assert self.frames is not None
-        return FrameDataset(self.frames, self.frames.indices(split))
+        return FrameDataset(
+            self.frames, self.frames.indices(split), self.augment if train else None, self.seed, self.color
+        )
 
     def train_label_stats(self) -> tuple[float, float]:
         """Mean and root mean square of the training labels."""
@@ -94,11 +172,19 @@ class DrivingDataModule(pl.LightningDataModule):
         return float(labels.mean()), float(np.sqrt(np.mean(labels**2)))
 
     def _loader(self, split: str, train: bool) -> DataLoader:
-        ds = self.dataset(split)
+        ds = self.dataset(split, train)
+        sampler = None
+        if train:
+            weights = (
+                inverse_density_weights(np.asarray(self.frames.labels)[ds.indices])
+                if self.rebalance
+                else None
+            )
+            sampler = EpochShuffleSampler(len(ds), self.seed, weights, with_epoch=self.augment is not None)
         return DataLoader(
             ds,
             batch_size=self.batch_size if train else self.eval_batch_size,
-            sampler=EpochShuffleSampler(len(ds), self.seed) if train else None,
+            sampler=sampler,
             num_workers=self.num_workers,
             persistent_workers=self.num_workers > 0,
         )
@@ -114,3 +200,35 @@ class DrivingDataModule(pl.LightningDataModule):
 
     def predict_dataloader(self) -> DataLoader:
         return self._loader("test", train=False)
+
+    def write_report(self, output_dir: str | Path) -> dict[str, object]:
+        """`data/` of the run: label histograms (json + png), split and condition counts, skipped frames."""
+        self.setup()
+        assert self.frames is not None
+        folder = Path(output_dir) / "data"
+        folder.mkdir(parents=True, exist_ok=True)
+        hist = label_histograms(self.frames)
+        (folder / "label_histogram.json").write_text(json.dumps(hist))
+        plot_histograms(hist, str(folder / "label_histogram.png"))
+        split = self.frames.split
+        summary = {
+            "frames": {s: int((split == s).sum()) for s in [*SPLITS, "gap"]},
+            "drives": {s: int(len(np.unique(self.frames.drive[split == s]))) for s in SPLITS},
+            "conditions": {
+                k: {
+                    s: dict(
+                        zip(
+                            *map(np.ndarray.tolist, np.unique(v[split == s], return_counts=True)), strict=True
+                        )
+                    )
+                    for s in SPLITS
+                }
+                for k, v in self.frames.tags.items()
+            },
+            "holdout": self.holdout,
+            "skipped": len(self.frames.skipped),
+        }
+        (folder / "summary.json").write_text(json.dumps(summary, indent=1))
+        if self.frames.skipped:
+            (folder / "skipped.json").write_text(json.dumps(self.frames.skipped, indent=1))
+        return summary

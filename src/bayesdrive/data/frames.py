@@ -6,7 +6,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bayesdrive.config import ConfigError
+
 SPLITS = ("train", "val", "test")
+
+
+class DataError(ConfigError):
+    """Unusable input data (file, row and reason in the message); entry points print it as one line."""
 
 
 @dataclass
@@ -14,6 +20,7 @@ class FrameSet:
     """Frames (N, H, W, 3) uint8, labels (N,) curvature in 1/m (+ = left), split name per frame.
 
     `drive` and `time_s` identify where each frame came from; `tags` holds per-frame condition strings.
+    A split name outside SPLITS (e.g. "gap") keeps a frame out of every split.
     """
 
     frames: np.ndarray
@@ -22,6 +29,7 @@ class FrameSet:
     drive: np.ndarray
     time_s: np.ndarray
     tags: dict[str, np.ndarray] = field(default_factory=dict)
+    skipped: list[dict[str, str]] = field(default_factory=list)  # frames left out: {"origin", "reason"}
 
     def __post_init__(self) -> None:
         n = len(self.frames)

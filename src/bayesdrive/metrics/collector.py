@@ -29,7 +29,7 @@ class PredictionGatherer(Metric):
 
     def compute(self) -> dict[str, np.ndarray]:
         """Arrays sorted by frame index, each frame once."""
-        if not self.index:
+        if len(self.index) == 0:  # a list before a DDP sync, one tensor after it
             return {k: np.zeros(0) for k in ("index", "target", "mean", "var")}
         index = dim_zero_cat(self.index).cpu().numpy()
         arrays = {k: dim_zero_cat(getattr(self, k)).cpu().numpy() for k in ("target", "mean", "var")}

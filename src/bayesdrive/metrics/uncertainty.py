@@ -32,7 +32,7 @@ VARIANCE_METRICS = (
 
 
 def calibration_curve(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Expected quantile levels p_j = (j - 1/2)/20 and the observed fraction with F(y) <= p_j (Kuleshov 2018)."""
+    """Expected levels p_j = (j - 1/2)/20 and the observed fraction with F(y) <= p_j (Kuleshov 2018)."""
     expected = (np.arange(CALIBRATION_LEVELS) + 0.5) / CALIBRATION_LEVELS
     cdf = ndtr((target - mean) / np.sqrt(var))
     observed = (cdf[None, :] <= expected[:, None]).mean(axis=1)
@@ -117,9 +117,7 @@ def uncertainty_metrics(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -
     }
 
 
-def split_metrics(
-    target: np.ndarray, mean: np.ndarray, var: np.ndarray
-) -> dict[str, float | None]:
+def split_metrics(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> dict[str, float | None]:
     return regression_metrics(target, mean) | uncertainty_metrics(target, mean, var)
 
 

@@ -12,6 +12,7 @@ import torch
 from torch import nn
 from torchmetrics import MeanMetric
 
+from bayesdrive.dropout import stochastic_layers
 from bayesdrive.metrics import PredictionGatherer, baseline_rmse, split_curves, split_metrics
 from bayesdrive.sampling import fit_tau_inv, mc_samples
 from bayesdrive.seeding import derived_seed
@@ -35,14 +36,17 @@ class SteeringModule(pl.LightningModule):
         scheduler: Callable[..., Any] | None = None,
         mc: dict[str, Any] | None = None,
         seed: int = 0,
+        dropout_warmup_epochs: float = 0.0,
     ) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False, ignore=["net", "optimizer", "scheduler"])
         self.net = net
         self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
         self.mc = {"samples": 50, "val_samples": 10, "chunk": 512, "tau_inv": 0.0, "fit_tau": False,
-                   "precision": "fp32", "channels_last": False} | dict(mc or {})
+                   "precision": "fp32", "channels_last": False, "method": "auto",
+                   "compile": False} | dict(mc or {})
         self.seed = seed
+        self.dropout_warmup_epochs = float(dropout_warmup_epochs)
         self.tau_inv = float(self.mc["tau_inv"])
         self.train_loss = MeanMetric()
         self.gatherers = nn.ModuleDict({s: PredictionGatherer() for s in ("val", "test")})
@@ -75,7 +79,8 @@ class SteeringModule(pl.LightningModule):
     def predictive(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Predictive mean and epistemic (population) variance over T MC-dropout samples."""
         s = mc_samples(self.net, x, self.samples, chunk=int(self.mc["chunk"]),
-                       precision=str(self.mc["precision"]), channels_last=bool(self.mc["channels_last"]))
+                       precision=str(self.mc["precision"]), channels_last=bool(self.mc["channels_last"]),
+                       method=str(self.mc["method"]), compile=bool(self.mc["compile"]))
         s = s * self.label_scale
         return s.mean(0), s.var(0, unbiased=False)
 
@@ -86,10 +91,24 @@ class SteeringModule(pl.LightningModule):
     def on_train_epoch_start(self) -> None:
         self._reseed("train")
 
+    def on_train_batch_start(self, batch: Batch, batch_idx: int) -> None:
+        """Dropout curriculum: no noise for the first half of the warm-up, then a linear ramp to the full rate.
+
+        With keep probability 0.5 on every FC layer the network otherwise settles on a constant output (the
+        noise it would carry costs more than the signal it could fit) before it has learned any features.
+        """
+        if self.dropout_warmup_epochs <= 0:
+            return
+        steps = self.dropout_warmup_epochs * max(1, int(self.trainer.num_training_batches))
+        scale = min(1.0, max(0.0, 2.0 * self.global_step / steps - 1.0))
+        for layer in stochastic_layers(self.net):
+            layer.warmup = scale
+
     def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor | None:
         x, y, _ = batch
         loss = nn.functional.mse_loss(self.net(x), y / self.label_scale)
-        if not torch.isfinite(loss):
+        # All DDP ranks decide together: one rank skipping backward alone would hang the others' all-reduce.
+        if not self.trainer.strategy.reduce_boolean_decision(bool(torch.isfinite(loss)), all=True):
             self.diverged = True
             self.trainer.should_stop = True
             return None
@@ -146,8 +165,11 @@ class SteeringModule(pl.LightningModule):
         target, mean, var = arrays["target"], arrays["mean"], arrays["var"] + self.tau_inv
         metrics = split_metrics(target, mean, var) | {"tau_inv": self.tau_inv, "n": int(len(target))}
         loss = float(np.mean((target - mean) ** 2)) if len(target) else math.nan
-        self.log(f"{stage}/loss", loss)
-        self.log_dict({f"{stage}/{k}": float(v) for k, v in metrics.items() if v is not None and k != "n"})
+        # Every rank computed these from the same gathered split: the DDP mean is the value itself.
+        sync = self.trainer.world_size > 1
+        self.log(f"{stage}/loss", loss, sync_dist=sync)
+        self.log_dict({f"{stage}/{k}": float(v) for k, v in metrics.items() if v is not None and k != "n"},
+                      sync_dist=sync)
         if self.trainer.sanity_checking:
             return
         if fitting:

@@ -61,6 +61,17 @@ class SteeringNet(nn.Module):
         self.head = nn.Sequential(*head)
         self.input_shape = (int(input_shape[0]), int(input_shape[1]), int(input_shape[2]))
         self.flat_features = in_ch * height * width
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """He initialisation: with ten ReLU layers and no normalisation, PyTorch's default init shrinks the
+        signal layer by layer, and plain SGD (the paper's optimiser) then barely moves the early layers."""
+        for m in self.modules():
+            if isinstance(m, nn.Conv2d | nn.Linear):
+                nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
+                nn.init.zeros_(m.bias)
+        last = self.head[-1]
+        nn.init.normal_(last.weight, std=1.0 / last.in_features**0.5)
 
     @property
     def stochastic(self) -> bool:

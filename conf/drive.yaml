@@ -1,0 +1,58 @@
+# Main config of `python drive.py`: shared control in closed loop (task=episode) or on a log (task=replay).
+# Groups: control (share rule: variance, sigma, smooth), human (expert, noisy, delayed, inattentive),
+# vehicle (generic, mkz, prius), data (the log source of task=replay). See docs/CONTROL.md.
+defaults:
+  - _self_
+  - control: variance
+  - human: noisy
+  - vehicle: generic
+  - data: synthetic
+  - paths: default
+  - hydra: default
+
+task_name: drive
+task: episode      # episode | replay
+seed: 0            # human noise and lapses, the perception's randomness, the look of the frames
+# A trained checkpoint; null drives with the oracle perception (true curvature, synthetic variance).
+ckpt: null
+
+sim:
+  hz: 20
+  duration_s: 30
+  speed_mps: 15
+  max_wheel_rate_deg_s: 360   # steering wheel
+  half_width_m: 2.5           # rendered road half-width
+  departure_m: 1.0            # a lane departure is |offset| > this
+  abort_m: 8.0                # the episode ends off the road
+  road_seed: ${seed}
+  image_size: [66, 200]       # of the oracle's frames; a checkpoint brings its own
+  # [start time s, condition] (clear, night, fog): the mid-episode switch shows the hand-over.
+  conditions: [[0, clear], [15, night]]
+
+perception:
+  samples: 20                 # MC-dropout passes T per frame (network)
+  oracle:
+    var: {clear: 1.0e-6, night: 4.0e-4, fog: 2.0e-4}   # (1/m)^2, reported and realised
+    correlation_s: 1.0
+    label_scale: 0.02         # sets var_unit for the oracle (the synthetic world's RMS curvature)
+
+output:
+  plot: true
+  animation: true
+  animation_every: 2          # keep every n-th frame
+  animation_scale: 3
+
+replay:
+  split: test
+  hz: null                    # null: from the log's time stamps
+  kappas: [0, 0.1, 0.3, 1, 3, 10, 30, inf]
+
+wandb:
+  enabled: false
+  project: bayesdrive
+  mode: null                  # null: WANDB_MODE, else online with an API key, else offline
+
+hydra:
+  callbacks:
+    tradeoff:
+      _target_: bayesdrive.control.tradeoff.TradeoffCallback

@@ -1,0 +1,4 @@
+# CSV (zero-setup metrics.csv) and W&B together.
+defaults:
+  - csv
+  - wandb

@@ -1,0 +1,5 @@
+# Every logger at once: CSV, TensorBoard and W&B.
+defaults:
+  - csv
+  - tensorboard
+  - wandb

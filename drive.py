@@ -1,0 +1,21 @@
+"""Shared control: `python drive.py [ckpt=...] control.kappa=0.5`; sweep: `-m control.kappa=0,1,inf`."""
+
+import sys
+
+import hydra
+from omegaconf import DictConfig
+
+from bayesdrive.config import ConfigError
+from bayesdrive.control.driving import drive
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="drive")
+def main(cfg: DictConfig) -> None:
+    try:
+        drive(cfg)
+    except ConfigError as err:
+        sys.exit(f"error: {err}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,32 @@
+"""Evaluate checkpoints over T and kappa, no retraining: `python evaluate.py ckpt=<ckpt, job or sweep dir>`.
+
+`python evaluate.py -m +sweep=mc_samples ckpt=...` runs one job per T; all reuse one cached MC draw.
+"""
+
+import sys
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+
+from bayesdrive.config import ConfigError
+from bayesdrive.evaluation import evaluate, write_outputs
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
+def main(cfg: DictConfig) -> float | None:
+    try:
+        record = evaluate(cfg)
+    except ConfigError as err:
+        sys.exit(f"error: {err}")
+    write_outputs(record, Path(cfg.paths.output_dir))
+    rmse = [c["t"]["metrics"]["rmse"][-1] for c in record["checkpoints"]]
+    print(
+        f"evaluated {len(rmse)} checkpoint(s) on {cfg.split} with T = {cfg.mc.samples}: "
+        f"rmse {', '.join(f'{r:.4g}' for r in rmse)}; wrote {cfg.paths.output_dir}/evaluation.json"
+    )
+    return float(sum(rmse) / len(rmse))
+
+
+if __name__ == "__main__":
+    main()

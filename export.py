@@ -1,0 +1,25 @@
+"""Export a trained checkpoint's MC-dropout predictor: `python export.py ckpt=<file> format=onnx|torchscript`.
+
+The written model maps frames (B, 3, H, W) in [-1, 1] to (mean, var) in 1/m with the T passes inside.
+"""
+
+import sys
+
+import hydra
+from omegaconf import DictConfig
+
+from bayesdrive.config import ConfigError
+from bayesdrive.export import export_checkpoint
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="export")
+def main(cfg: DictConfig) -> None:
+    try:
+        path = export_checkpoint(cfg)
+    except ConfigError as err:
+        sys.exit(f"error: {err}")
+    print(f"wrote {path} ({cfg.format}; frames (B, C, H, W) in [-1, 1] -> mean, var in 1/m)")
+
+
+if __name__ == "__main__":
+    main()

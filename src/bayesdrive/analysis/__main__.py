@@ -1,0 +1,49 @@
+"""`python -m bayesdrive.analysis compare SWEEP_DIR [SWEEP_DIR ...]`: statistics, verdicts and figures."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from bayesdrive.analysis.claims import PAPER_CLAIMS, load_claims
+from bayesdrive.analysis.compare import METRICS, compare
+from bayesdrive.analysis.report import summary_paragraph, write_report
+from bayesdrive.config import ConfigError
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m bayesdrive.analysis")
+    sub = p.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("compare", help="compare the groups of one or more sweep folders")
+    c.add_argument("dirs", nargs="+", type=Path, help="sweep folders (and evaluation folders) to read")
+    c.add_argument("--out", type=Path, help="report folder (default: <first dir>/report)")
+    c.add_argument("--claims", type=Path, help="YAML list of claims (default: the paper's)")
+    c.add_argument("--metrics", help="comma-separated metrics, e.g. test/rmse,convergence/epochs_to_converge")
+    c.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling")
+    c.add_argument("--wandb", action="store_true", help="log the report as a W&B analysis run of the sweep")
+    c.add_argument("--wandb-project", default="bayesdrive", help="W&B project of the analysis run")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        claims = load_claims(args.claims) if args.claims else PAPER_CLAIMS
+        metrics = [m.strip() for m in args.metrics.split(",") if m.strip()] if args.metrics else METRICS
+        comparison = compare(args.dirs, metrics=metrics, claims=claims, seed=args.seed)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    report = write_report(comparison, args.out or args.dirs[0] / "report")
+    print(summary_paragraph(comparison))
+    print(f"report: {report} and {report.with_suffix('.html')}")
+    if args.wandb:
+        from bayesdrive.tracking import log_report, sweep_group
+
+        print(f"W&B run: {log_report(report.parent, sweep_group(args.dirs[0]), project=args.wandb_project)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,140 @@
+"""Jobs of one or more sweep folders: their records, swept factors and groups of seeds.
+
+A job is a folder with `.hydra/overrides.yaml`; its record is `metrics.json` (a job killed before it
+wrote one is `missing`). The swept factors are the override keys whose values differ between jobs,
+except the seed: a group is one combination of them, its members the seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from bayesdrive.config import ConfigError
+
+NOT_A_FACTOR = ("seed",)
+DEFAULT = "(default)"
+
+
+@dataclass
+class Job:
+    path: Path
+    record: dict[str, Any]
+    overrides: dict[str, str]
+    factors: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        return str(self.record.get("status", "missing"))
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "completed"
+
+    def value(self, metric: str) -> float:
+        """`test/rmse` -> record['test']['rmse'], `runtime_s` -> record['runtime_s']; NaN if absent."""
+        node: Any = self.record
+        for part in metric.split("/"):
+            node = node.get(part) if isinstance(node, dict) else None
+        return float(node) if isinstance(node, int | float) and not isinstance(node, bool) else math.nan
+
+
+def parse_overrides(lines: Iterable[str]) -> dict[str, str]:
+    """`+sweep=paper` -> {"sweep": "paper"}; deletions (`~key`) and hydra.* settings are left out."""
+    out = {}
+    for line in lines:
+        key, sep, value = str(line).partition("=")
+        key = key.lstrip("+")
+        if sep and not key.startswith(("~", "hydra.", "hydra/")):
+            out[key] = value
+    return out
+
+
+def load_job(folder: Path) -> Job:
+    with open(folder / ".hydra" / "overrides.yaml") as f:
+        overrides = parse_overrides(yaml.safe_load(f) or [])
+    record_path = folder / "metrics.json"
+    if record_path.is_file():
+        try:
+            record = json.loads(record_path.read_text())
+        except json.JSONDecodeError as err:
+            record = {"status": "failed", "error": f"unreadable metrics.json: {err}"}
+    else:
+        record = {"status": "missing", "error": "no metrics.json (the job was killed or is still running)"}
+    return Job(folder.resolve(), record, overrides)
+
+
+def load_jobs(folders: Sequence[str | Path]) -> list[Job]:
+    """Every training job under the folders (recursively), in job-number order, factors filled in."""
+    jobs = []
+    for folder in folders:
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise ConfigError(f"sweep dir {folder} does not exist")
+        found = [p.parent.parent for p in folder.rglob(".hydra/overrides.yaml")]
+        jobs += [load_job(p) for p in sorted(found, key=_natural) if _is_training_job(p)]
+    if not jobs:
+        raise ConfigError(
+            f"no training jobs (folders with .hydra/overrides.yaml) under {', '.join(map(str, folders))}"
+        )
+    assign_factors(jobs)
+    return jobs
+
+
+def _is_training_job(folder: Path) -> bool:
+    """Evaluation jobs (task_name evaluate) sit in sweep dirs too; they are read by `load_evaluations`."""
+    with open(folder / ".hydra" / "config.yaml") as f:
+        return (yaml.safe_load(f) or {}).get("task_name") != "evaluate"
+
+
+def _natural(path: Path) -> tuple:
+    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p) for p in path.parts)
+
+
+def swept_factors(jobs: Sequence[Job]) -> list[str]:
+    """Override keys whose value is not the same for every job, seed excluded, in first-seen order."""
+    keys: list[str] = []
+    for job in jobs:
+        keys += [k for k in job.overrides if k not in keys and k not in NOT_A_FACTOR]
+    return [k for k in keys if len({job.overrides.get(k, DEFAULT) for job in jobs}) > 1]
+
+
+def assign_factors(jobs: Sequence[Job]) -> None:
+    """Factors from the completed jobs: a failed job's own settings (lr=100) do not split the groups."""
+    factors = swept_factors([j for j in jobs if j.ok] or jobs)
+    for job in jobs:
+        job.factors = {k: job.overrides.get(k, DEFAULT) for k in factors}
+
+
+def group_label(factors: dict[str, str]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in factors.items()) or "all"
+
+
+def groups(jobs: Sequence[Job]) -> dict[str, list[Job]]:
+    """Completed jobs by group label, groups in first-seen order."""
+    out: dict[str, list[Job]] = {}
+    for job in jobs:
+        if job.ok:
+            out.setdefault(group_label(job.factors), []).append(job)
+    return out
+
+
+def load_evaluations(folders: Sequence[str | Path]) -> list[dict[str, Any]]:
+    """Per-checkpoint results of every evaluation.json under the folders; for a checkpoint evaluated
+    several times (a T sweep) the one with the most samples is kept."""
+    best: dict[tuple[str, str], dict[str, Any]] = {}
+    for folder in folders:
+        for path in sorted(Path(folder).rglob("evaluation.json")):
+            record = json.loads(path.read_text())
+            for result in record.get("checkpoints", []):
+                key = (result["checkpoint"], record["split"])
+                entry = result | {"split": record["split"], "samples": record["samples"], "source": str(path)}
+                if key not in best or entry["samples"] > best[key]["samples"]:
+                    best[key] = entry
+    return list(best.values())

@@ -1,0 +1,259 @@
+"""The report folder of a comparison: report.md, a self-contained report.html, CSV tables, figures, stamp.
+
+Both documents are rendered from one list of blocks, so they always say the same thing.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import json
+import math
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from bayesdrive.analysis.compare import Comparison
+from bayesdrive.analysis.plots import draw_all
+from bayesdrive.analysis.stamp import stamp
+from bayesdrive.records import atomic_write_json
+
+WIDE_MAX_GROUPS = 6  # more groups: one row per (group, metric) instead of one column per group
+MD_MAX_TESTS = 60  # more pairwise tests: the Markdown keeps the significant ones, the CSV has all
+
+Block = tuple[str, Any]
+
+
+def fmt(x: Any, digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return f"{x:.{digits}g}" if isinstance(x, float) else str(x)
+
+
+def cell(s: dict[str, Any]) -> str:
+    return f"{fmt(s['mean'])} +- {fmt(s['std'], 2)} [{fmt(s['ci_lo'])}, {fmt(s['ci_hi'])}] n={s['n']}"
+
+
+# ---- content ------------------------------------------------------------------------------------
+def summary_paragraph(comp: Comparison) -> str:
+    statuses = Counter(j.status for j in comp.excluded)
+    factors = sorted(set().union(*comp.factors.values())) if comp.factors else []
+    counts = Counter(v["verdict"] for v in comp.verdicts)
+    claims = "; ".join(_short_verdict(v) for v in comp.verdicts)
+    excluded = ", ".join(f"{n} {s}" for s, n in statuses.items()) or "none"
+    return (
+        f"Compared {len(comp.jobs)} jobs from {', '.join(str(d) for d in comp.dirs)} in {len(comp.groups)} "
+        f"group(s) over {', '.join(factors) or 'no swept factor'} (seeds pooled); "
+        f"{len(comp.jobs) - len(comp.excluded)} completed, excluded from the statistics: {excluded}. "
+        f"Verdicts: {', '.join(f'{n} {k}' for k, n in counts.items()) or 'no claims'}. {claims}."
+    )
+
+
+def _short_verdict(v: dict[str, Any]) -> str:
+    stratum = f" [{v['stratum']}]" if v.get("stratum") else ""
+    p = v.get("p_holm", math.nan)
+    return f"{v['claim']}{stratum}: {v['verdict']}" + (f" (p_holm = {fmt(p, 2)})" if math.isfinite(p) else "")
+
+
+def summary_table(comp: Comparison) -> tuple[list[str], list[list[str]]]:
+    groups = list(comp.groups)
+    if len(groups) <= WIDE_MAX_GROUPS:
+        return ["metric", *groups], [[m, *(cell(comp.summary[(g, m)]) for g in groups)] for m in comp.metrics]
+    return ["group", "metric", "mean +- std [95% CI] n"], [
+        [g, m, cell(comp.summary[(g, m)])] for g in groups for m in comp.metrics
+    ]
+
+
+TEST_COLUMNS = (
+    "metric",
+    "group_a",
+    "group_b",
+    "n_a",
+    "n_b",
+    "welch_t",
+    "welch_p",
+    "welch_p_holm",
+    "mwu_u",
+    "mwu_p",
+    "mwu_p_holm",
+    "p_a_less_b",
+)
+
+
+def test_table(comp: Comparison) -> tuple[list[str], list[list[str]], str]:
+    rows = [t for t in comp.tests if math.isfinite(t["welch_p"]) or math.isfinite(t["mwu_p"])]
+    note = ""
+    if len(rows) > MD_MAX_TESTS:
+        rows = [t for t in rows if min(t["welch_p_holm"], t["mwu_p_holm"]) < 0.05]
+        note = (
+            f"Only the {len(rows)} tests with p_holm < 0.05 are shown; tests.csv has all {len(comp.tests)}."
+        )
+    return list(TEST_COLUMNS), [[fmt(t[c]) for c in TEST_COLUMNS] for t in rows], note
+
+
+def job_rows(comp: Comparison) -> list[list[str]]:
+    return [
+        [
+            str(j.path),
+            j.status,
+            fmt(j.record.get("seed")),
+            " ".join(f"{k}={v}" for k, v in j.overrides.items()),
+            str(j.record.get("error") or ""),
+        ]
+        for j in comp.jobs
+    ]
+
+
+def blocks(comp: Comparison, figures: list[tuple[str, str]], stamp_: dict[str, Any]) -> list[Block]:
+    out: list[Block] = [("h1", "Comparison report"), ("p", summary_paragraph(comp)), ("h2", "Verdicts")]
+    out.append(("list", [v["text"] for v in comp.verdicts] or ["No claims apply to this sweep."]))
+    out += [
+        ("h2", "Summary per group"),
+        ("p", "Mean +- standard deviation over seeds, [95% bootstrap CI of the mean], n completed seeds."),
+        ("table", summary_table(comp)),
+    ]
+    header, rows, note = test_table(comp)
+    out += [
+        ("h2", "Pairwise tests"),
+        (
+            "p",
+            "Welch t and Mann-Whitney U (two-sided); p_holm: Holm-corrected over every test of that kind in "
+            "this report; p_a_less_b = P(A < B), the Mann-Whitney effect size. " + note,
+        ),
+        ("table", (header, rows)),
+    ]
+    excluded = [r for r, j in zip(job_rows(comp), comp.jobs, strict=True) if not j.ok]
+    out += [("h2", "Jobs left out of the statistics")]
+    out.append(
+        ("table", (["job", "status", "seed", "overrides", "error"], excluded))
+        if excluded
+        else ("p", "None: every job completed.")
+    )
+    out.append(("h2", "Figures"))
+    out += [("img", (f"figures/{name}", caption)) for name, caption in figures]
+    out += [("h2", "Reproducibility"), ("code", json.dumps(stamp_, indent=2))]
+    return out
+
+
+# ---- rendering ----------------------------------------------------------------------------------
+def _md_table(header: list[str], rows: list[list[str]]) -> str:
+    esc = [[str(c).replace("|", "\\|") for c in r] for r in [header, *rows]]
+    lines = ["| " + " | ".join(esc[0]) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in esc[1:]])
+
+
+def to_markdown(content: list[Block]) -> str:
+    parts = []
+    for kind, value in content:
+        if kind in ("h1", "h2"):
+            parts.append(("# " if kind == "h1" else "## ") + value)
+        elif kind == "p":
+            parts.append(value)
+        elif kind == "list":
+            parts.append("\n".join(f"- {item}" for item in value))
+        elif kind == "table":
+            parts.append(_md_table(*value))
+        elif kind == "img":
+            parts.append(f"![{value[1]}]({value[0]})\n\n*{value[1]}*")
+        elif kind == "code":
+            parts.append(f"```json\n{value}\n```")
+    return "\n\n".join(parts) + "\n"
+
+
+def to_html(content: list[Block], folder: Path) -> str:
+    e = html.escape
+    parts = []
+    for kind, value in content:
+        if kind in ("h1", "h2"):
+            parts.append(f"<{kind}>{e(value)}</{kind}>")
+        elif kind == "p":
+            parts.append(f"<p>{e(value)}</p>")
+        elif kind == "list":
+            parts.append("<ul>" + "".join(f"<li>{e(i)}</li>" for i in value) + "</ul>")
+        elif kind == "table":
+            header, rows = value
+            head = "".join(f"<th>{e(h)}</th>" for h in header)
+            body = "".join("<tr>" + "".join(f"<td>{e(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+            parts.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+        elif kind == "img":
+            data = base64.b64encode((folder / value[0]).read_bytes()).decode()
+            parts.append(
+                f'<figure><img src="data:image/png;base64,{data}" alt="{e(value[1])}">'
+                f"<figcaption>{e(value[1])}</figcaption></figure>"
+            )
+        elif kind == "code":
+            parts.append(f"<pre>{e(value)}</pre>")
+    style = (
+        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+        "table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}"
+        "img{max-width:100%}figure{margin:1em 0}pre{background:#f4f4f4;padding:1em;overflow:auto}"
+    )
+    return (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Comparison report</title>"
+        f"<style>{style}</style></head><body>{''.join(parts)}</body></html>\n"
+    )
+
+
+def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+def write_tables(comp: Comparison, out: Path) -> None:
+    names = sorted(set().union(*comp.factors.values())) if comp.factors else []
+    _write_csv(
+        out / "summary.csv",
+        ["group", *names, "metric", "n", "mean", "std", "ci_lo", "ci_hi"],
+        [
+            [
+                g,
+                *(comp.factors[g].get(k, "") for k in names),
+                m,
+                *(comp.summary[(g, m)][c] for c in ("n", "mean", "std", "ci_lo", "ci_hi")),
+            ]
+            for g in comp.groups
+            for m in comp.metrics
+        ],
+    )
+    _write_csv(out / "tests.csv", list(TEST_COLUMNS), [[t[c] for c in TEST_COLUMNS] for t in comp.tests])
+    _write_csv(out / "jobs.csv", ["job", "status", "seed", "overrides", "error"], job_rows(comp))
+    _write_csv(
+        out / "verdicts.csv",
+        ["claim", "metric", "group_a", "group_b", "stratum", "p_holm", "test", "verdict", "text"],
+        [
+            [
+                v.get(k, "")
+                for k in (
+                    "claim",
+                    "metric",
+                    "group_a",
+                    "group_b",
+                    "stratum",
+                    "p_holm",
+                    "test",
+                    "verdict",
+                    "text",
+                )
+            ]
+            for v in comp.verdicts
+        ],
+    )
+    header, rows = summary_table(comp)
+    (out / "summary.md").write_text(_md_table(header, rows) + "\n")
+
+
+def write_report(comp: Comparison, out: Path) -> Path:
+    """Write the whole report folder; returns the path of report.md."""
+    out.mkdir(parents=True, exist_ok=True)
+    figures = draw_all(comp, out / "figures")
+    hashes = {g: sorted({str(j.record.get("config_hash")) for j in jobs}) for g, jobs in comp.groups.items()}
+    stamp_ = stamp(hashes)
+    atomic_write_json(out / "stamp.json", stamp_)
+    write_tables(comp, out)
+    content = blocks(comp, figures, stamp_)
+    (out / "report.md").write_text(to_markdown(content))
+    (out / "report.html").write_text(to_html(content, out))
+    return out / "report.md"

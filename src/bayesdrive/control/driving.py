@@ -1,0 +1,205 @@
+"""One `drive.py` job: a closed-loop episode (`task=episode`) or a recorded-drive replay (`task=replay`).
+
+An episode writes `metrics.json` (the common record plus `episode`, `by_condition`), `trace.npz` (every
+step), `trajectory.png` and `animation.gif`; a replay writes `metrics.json` with `replay` rows per kappa
+and `replay.png`. `ckpt=null` drives with the oracle perception (see perception.py), so a fresh clone
+runs without training.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from bayesdrive.config import ConfigError
+from bayesdrive.control.blend import ShareRule
+from bayesdrive.control.humans import LaneFeedback, SimulatedHuman
+from bayesdrive.control.metrics import by_condition, episode_metrics
+from bayesdrive.control.perception import NetworkPerception, OraclePerception, Perception
+from bayesdrive.control.plots import animation, trajectory_plot
+from bayesdrive.control.simulator import Episode, Schedule
+from bayesdrive.control.world import Bicycle, CarCamera, Road
+from bayesdrive.records import atomic_write_json, job_record
+
+log = logging.getLogger(__name__)
+TASKS = ("episode", "replay")
+
+
+def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
+    """The network of `ckpt` (and its frame size), or the oracle for `ckpt=null`."""
+    if cfg.ckpt is None:
+        oracle = OraclePerception(
+            var=dict(cfg.perception.oracle.var),
+            correlation_s=float(cfg.perception.oracle.correlation_s),
+            label_scale=float(cfg.perception.oracle.label_scale),
+        )
+        return oracle, tuple(int(v) for v in cfg.sim.image_size)  # type: ignore[return-value]
+    from bayesdrive.checkpoints import checkpoint_config, load_module
+
+    path = Path(str(cfg.ckpt))
+    if not path.is_file():
+        raise ConfigError(f"ckpt: no checkpoint file at {path} (ckpt=null drives with the oracle perception)")
+    data = checkpoint_config(path)["data"]
+    shape, color = data["image_shape"], str(data.get("color", "rgb"))
+    perception = NetworkPerception(load_module(path), int(cfg.perception.samples), color=color)
+    return perception, (int(shape[1]), int(shape[2]))
+
+
+def build_rule(cfg: DictConfig, perception: Perception) -> ShareRule:
+    c = cfg.control
+    unit = perception.label_scale**2 if c.var_unit is None else float(c.var_unit)
+    return ShareRule(kappa=float(c.kappa), mode=str(c.share), var_unit=unit)
+
+
+def build_human(cfg: DictConfig) -> SimulatedHuman:
+    try:
+        return hydra.utils.instantiate(cfg.human)
+    except Exception as err:  # instantiate wraps the ConfigError of the dataclass
+        cause = err.__cause__ if isinstance(err.__cause__, ConfigError) else err
+        raise ConfigError(str(cause)) from err
+
+
+def _check(cfg: DictConfig) -> None:
+    if cfg.task not in TASKS:
+        raise ConfigError(f"task must be one of {', '.join(TASKS)}, got {cfg.task!r}")
+    for key in ("departure_m", "abort_m", "half_width_m"):
+        if not cfg.sim[key] > 0:
+            raise ConfigError(f"sim.{key} must be > 0, got {cfg.sim[key]!r}")
+    inter = cfg.control.intervention
+    if not 0 <= inter.threshold <= 1:
+        raise ConfigError(f"control.intervention.threshold must be in [0, 1], got {inter.threshold!r}")
+    if inter.steps < 0:
+        raise ConfigError(f"control.intervention.steps must be >= 0, got {inter.steps!r}")
+    if cfg.output.animation_every < 1:
+        raise ConfigError(f"output.animation_every must be >= 1, got {cfg.output.animation_every!r}")
+
+
+def drive(cfg: DictConfig) -> dict[str, Any]:
+    """Run the job described by `cfg`; returns the record written to `metrics.json`."""
+    _check(cfg)
+    if cfg.task == "replay":
+        from bayesdrive.control.replay import replay_job
+
+        return replay_job(cfg)
+    return episode_job(cfg)
+
+
+def episode_job(cfg: DictConfig) -> dict[str, Any]:
+    started = time.time()
+    out = Path(cfg.paths.output_dir)
+    perception, size = build_perception(cfg)
+    rule = build_rule(cfg, perception)
+    sim = cfg.sim
+    vehicle = hydra.utils.instantiate(cfg.vehicle)
+    road = Road.generate(sim.speed_mps * sim.duration_s * 1.2 + 300.0, int(sim.road_seed))
+    episode = Episode(
+        road=road,
+        bicycle=Bicycle(vehicle, float(sim.speed_mps), float(sim.max_wheel_rate_deg_s)),
+        camera=CarCamera(size=size, half_width_m=float(sim.half_width_m)),
+        perception=perception,
+        human=build_human(cfg),
+        rule=rule,
+        feedback=LaneFeedback(**cfg.control.feedback),
+        net_feedback=bool(cfg.control.net_feedback),
+        hz=float(sim.hz),
+        duration_s=float(sim.duration_s),
+        abort_m=float(sim.abort_m),
+        schedule=Schedule(OmegaConf.to_container(sim.conditions)),  # type: ignore[arg-type]
+    )
+    every = int(cfg.output.animation_every) if cfg.output.animation else 0
+    trace, frames = episode.run(int(cfg.seed), keep_every=every)
+    inter = cfg.control.intervention
+    metrics = episode_metrics(
+        trace, float(sim.hz), float(sim.departure_m), float(inter.threshold), int(inter.steps)
+    )
+    planned = int(round(sim.duration_s * sim.hz))
+    status = "completed" if metrics["steps"] == planned else "aborted"
+    files = {"trace": "trace.npz"}
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez(out / "trace.npz", **trace)
+    if cfg.output.plot:
+        trajectory_plot(out / "trajectory.png", road, trace, float(sim.half_width_m), float(sim.departure_m))
+        files["plot"] = "trajectory.png"
+    if frames:
+        animation(out / "animation.gif", frames, trace, every, float(sim.hz), int(cfg.output.animation_scale))
+        files["animation"] = "animation.gif"
+    record = job_record(
+        cfg,
+        status,
+        task="episode",
+        policy=rule.policy,
+        kappa=rule.kappa,
+        share=rule.mode,
+        var_unit=rule.var_unit,
+        perception="oracle" if cfg.ckpt is None else "network",
+        human=episode.human.name,
+        episode=metrics,
+        by_condition=by_condition(trace),
+        files=files,
+        runtime_s=round(time.time() - started, 2),
+    )
+    log_wandb(cfg, record, out)
+    atomic_write_json(out / "metrics.json", record)
+    _print(record)
+    return record
+
+
+def _print(record: dict[str, Any]) -> None:
+    ep = record["episode"]
+    print(
+        f"{record['policy']} kappa={record['kappa']:g} ({record['status']}): "
+        f"{ep['distance_km'] * 1000:.0f} m, mean |e| {ep['mean_abs_offset_m']:.3f} m, "
+        f"{ep['departures']} departures, mean s {ep['mean_share']:.3f}, "
+        f"{ep['interventions']} interventions, "
+        f"autonomy {ep['autonomy']:.3f}"
+    )
+    for name, row in record["by_condition"].items():
+        print(
+            f"  {name:6s} mean s {row['mean_share']:.3f}  mean var {row['mean_var']:.2e}  "
+            f"mean |e| {row['mean_abs_offset_m']:.3f} m"
+        )
+
+
+def log_wandb(cfg: DictConfig, record: dict[str, Any], out: Path) -> None:
+    """A W&B run of the job (mode, group and name as for training runs) with its numbers and media."""
+    if not cfg.wandb.enabled:
+        return
+    import wandb
+
+    from bayesdrive.tracking.wandb_logger import finish_stale_run, resolve_mode, run_group, run_name
+
+    mode, _ = resolve_mode(cfg.wandb.mode)
+    finish_stale_run()
+    run = wandb.init(
+        project=str(cfg.wandb.project),
+        mode=mode,
+        dir=str(out),
+        job_type=str(cfg.task),
+        group=run_group(out, str(cfg.task_name)),
+        name=run_name(),
+        config=OmegaConf.to_container(cfg, resolve=True),  # type: ignore[arg-type]
+    )
+    numbers = {
+        f"{cfg.task}/{k}": v
+        for k, v in record.get("episode", {}).items()
+        if isinstance(v, int | float) and math.isfinite(v)
+    }
+    for row in record.get("replay", []):
+        kappa = "inf" if math.isinf(row["kappa"]) else f"{row['kappa']:g}"
+        numbers |= {f"replay/kappa={kappa}/{k}": row[k] for k in ("rmse", "mae", "mean_share")}
+    media: dict[str, Any] = {}
+    files = record.get("files", {})
+    if "plot" in files:
+        media["plot"] = wandb.Image(str(out / files["plot"]))
+    if "animation" in files:
+        media["animation"] = wandb.Video(str(out / files["animation"]), format="gif")
+    run.log(numbers | media)
+    run.summary.update(numbers | {"status": record["status"]})
+    run.finish()

@@ -1,0 +1,103 @@
+"""What the car believes about the road: predictive mean and variance of the curvature (1/m) per frame.
+
+`NetworkPerception` runs a trained SteeringModule with MC dropout on the camera frame.
+`OraclePerception` (`ckpt=null`) needs no training: it knows the true curvature and errs by a
+persistent Gaussian error whose variance it reports honestly, one variance per condition (small in
+clear weather, large at night or in fog), so the blend and the hand-over can be studied without a
+network. Both take the whole batch of one drive (replay) or one frame (closed loop).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from bayesdrive.config import ConfigError
+from bayesdrive.data.preprocess import to_color
+from bayesdrive.seeding import derived_seed
+
+
+class Perception(Protocol):
+    label_scale: float
+
+    def reset(self, seed: int, dt: float) -> None: ...
+
+    def predict(
+        self, frames: np.ndarray, truth: np.ndarray, conditions: list[str]
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+def to_tensor(frames: np.ndarray, color: str = "rgb") -> torch.Tensor:
+    """uint8 RGB (B, H, W, 3) frames as the network's input: its colour space, CHW in [-1, 1], as
+    FrameDataset gives them."""
+    image = np.ascontiguousarray(to_color(np.asarray(frames), color))
+    return torch.from_numpy(image).permute(0, 3, 1, 2).float().div_(127.5).sub_(1.0)
+
+
+@dataclass
+class OraclePerception:
+    """True curvature plus an AR(1) error of std sqrt(variance(condition)), correlation `correlation_s`."""
+
+    var: dict[str, float] = field(default_factory=lambda: {"clear": 1e-6, "night": 4e-4, "fog": 2e-4})
+    correlation_s: float = 1.0
+    label_scale: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name, value in self.var.items():
+            if not value >= 0:
+                raise ConfigError(f"perception.oracle.var.{name} must be >= 0, got {value!r}")
+        if not self.correlation_s >= 0:
+            raise ConfigError(f"perception.oracle.correlation_s must be >= 0, got {self.correlation_s!r}")
+        self.reset(0, 0.05)
+
+    def reset(self, seed: int, dt: float) -> None:
+        self.rng = np.random.default_rng([seed, 0x4F52])
+        self.rho = math.exp(-dt / self.correlation_s) if self.correlation_s > 0 else 0.0
+        self._z = 0.0
+
+    def variance(self, condition: str) -> float:
+        """var['clear'] plus the entry of each `+`-joined part of the condition name that has one."""
+        parts = [p for p in condition.split("+") if p != "clear"]
+        return float(self.var.get("clear", 0.0)) + sum(float(self.var.get(p, 0.0)) for p in parts)
+
+    def predict(
+        self, frames: np.ndarray, truth: np.ndarray, conditions: list[str]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        var = np.array([self.variance(c) for c in conditions])
+        z = np.empty(len(truth))
+        for i in range(len(truth)):  # one error process along the drive
+            self._z = self.rho * self._z + math.sqrt(1 - self.rho**2) * self.rng.standard_normal()
+            z[i] = self._z
+        return np.asarray(truth, dtype=np.float64) + np.sqrt(var) * z, var
+
+
+class NetworkPerception:
+    """MC-dropout predictive of a trained module: T = `samples` passes per frame, variance + tau_inv."""
+
+    def __init__(self, module: torch.nn.Module, samples: int, batch: int = 256, color: str = "rgb") -> None:
+        if samples < 1:
+            raise ConfigError(f"perception.samples must be >= 1, got {samples!r}")
+        self.color = color  # the colour space the network was trained in (data.color)
+        self.module = module.eval()
+        self.module.mc["samples"] = int(samples)
+        self.batch = batch
+        self.label_scale = float(module.label_scale)
+        self.tau_inv = float(getattr(module, "tau_inv", 0.0))
+
+    def reset(self, seed: int, dt: float) -> None:
+        torch.manual_seed(derived_seed(seed, "drive-mc"))
+
+    @torch.no_grad()
+    def predict(
+        self, frames: np.ndarray, truth: np.ndarray, conditions: list[str]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        means, variances = [], []
+        for start in range(0, len(frames), self.batch):
+            mean, var = self.module.predictive(to_tensor(frames[start : start + self.batch], self.color))
+            means.append(mean.double().numpy())
+            variances.append(var.double().numpy())
+        return np.concatenate(means), np.concatenate(variances) + self.tau_inv

@@ -1,0 +1,83 @@
+"""Leak-free splits: whole drives, or contiguous time blocks with a gap between splits.
+
+Consecutive frames at 10-20 Hz are near-duplicates, so a split drawn after shuffling frames leaks the
+test set into training. Frames dropped for the gap get the split name "gap" and belong to no split.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bayesdrive.data.frames import SPLITS
+from bayesdrive.seeding import derived_seed
+
+GAP = "gap"
+
+
+@dataclass(frozen=True)
+class SplitSpec:
+    """`by`: drive or time. Ratios of train/val/test frames; time blocks of `block_s`, `gap_s` apart."""
+
+    by: str = "time"
+    ratios: tuple[float, float, float] = (0.7, 0.15, 0.15)
+    block_s: float = 20.0
+    gap_s: float = 2.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.by not in ("drive", "time"):
+            raise ValueError(f"data split.by must be drive or time, got {self.by!r}")
+        r = np.asarray(self.ratios, dtype=float)
+        if r.shape != (3,) or (r < 0).any() or r.sum() <= 0:
+            raise ValueError(f"data split.ratios must be 3 non-negative numbers, got {list(self.ratios)}")
+        if self.block_s <= 0 or self.gap_s < 0:
+            raise ValueError(f"data split needs block_s > 0 and gap_s >= 0, got {self.block_s}, {self.gap_s}")
+
+
+def _assign_units(sizes: np.ndarray, ratios: np.ndarray, seed: int, tag: str) -> np.ndarray:
+    """Split index (0, 1, 2) per unit (drive or block): a seeded order, filled to the frame ratios."""
+    rng = np.random.default_rng(derived_seed(seed, "split", tag))
+    order = rng.permutation(len(sizes))
+    target = np.cumsum(ratios / ratios.sum()) * sizes.sum()
+    out = np.empty(len(sizes), dtype=np.int64)
+    filled = 0.0
+    for u in order:
+        centre = filled + sizes[u] / 2  # a unit goes to the split its middle frame falls in
+        out[u] = min(int(np.searchsorted(target, centre, side="right")), 2)
+        filled += sizes[u]
+    return out
+
+
+def assign_splits(drive: np.ndarray, time_s: np.ndarray, spec: SplitSpec) -> np.ndarray:
+    """Split name per frame (train, val, test or gap); stable for a given seed and data."""
+    drive, time_s = np.asarray(drive), np.asarray(time_s, dtype=np.float64)
+    ratios = np.asarray(spec.ratios, dtype=float)
+    names = np.asarray([*SPLITS, GAP])
+    drives, drive_of = np.unique(drive, return_inverse=True)
+    if spec.by == "drive":
+        sizes = np.bincount(drive_of, minlength=len(drives))
+        return names[_assign_units(sizes, ratios, spec.seed, "drive")[drive_of]]
+    split = np.empty(len(drive), dtype=np.int64)
+    for d in range(len(drives)):
+        rows = np.flatnonzero(drive_of == d)
+        t = time_s[rows] - time_s[rows].min()
+        block = np.floor(t / spec.block_s).astype(np.int64)
+        _, block = np.unique(block, return_inverse=True)
+        unit = _assign_units(np.bincount(block), ratios, spec.seed, f"time:{drives[d]}")
+        s = unit[block]
+        # A frame closer than gap_s after a frame of another split (in time) is dropped.
+        order = np.argsort(time_s[rows], kind="stable")
+        ts, ss = time_s[rows][order], s[order]
+        keep = np.ones(len(rows), dtype=bool)
+        last_t = {k: -np.inf for k in range(3)}
+        for i in range(len(rows)):
+            others = max(last_t[k] for k in range(3) if k != ss[i])
+            if ts[i] - others < spec.gap_s:
+                keep[i] = False
+            else:
+                last_t[ss[i]] = ts[i]
+        ss = np.where(keep, ss, 3)
+        split[rows[order]] = ss
+    return names[split]

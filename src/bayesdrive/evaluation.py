@@ -1,0 +1,340 @@
+"""Evaluate trained checkpoints over a grid of T and kappa without retraining.
+
+One MC draw of T_max samples per checkpoint gives the metrics for every T <= T_max as prefixes of the
+same samples. Samples are drawn in blocks of `mc.block` passes, each block seeded from (seed, split,
+batch, block), so the first t samples of any draw are the same whatever T_max was asked for: a draw can
+be cached (keyed by checkpoint content, data, split, seed and sampler settings) and later extended.
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import hashlib
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from bayesdrive.analysis.figures import metric_curve
+from bayesdrive.checkpoints import load_module
+from bayesdrive.config import ConfigError
+from bayesdrive.control import blend, human_share
+from bayesdrive.control.humans import SimulatedHuman
+from bayesdrive.data.cache import cache_key
+from bayesdrive.metrics import split_metrics
+from bayesdrive.models import SteeringModule
+from bayesdrive.records import atomic_write_json, read_record
+from bayesdrive.sampling import mc_samples
+from bayesdrive.seeding import derived_seed
+
+SAMPLES_VERSION = 1
+
+
+@dataclass
+class Draw:
+    """MC samples of one split: frame index, target, drive and time per frame, samples (T, N) in 1/m."""
+
+    index: np.ndarray
+    target: np.ndarray
+    drive: np.ndarray
+    time_s: np.ndarray
+    samples: np.ndarray
+
+
+# ---- config -------------------------------------------------------------------------------------
+def validate(cfg: DictConfig) -> None:
+    """Range checks with one-line errors naming the key."""
+
+    def check(ok: bool, key: str, allowed: str, value: object) -> None:
+        if not ok:
+            raise ConfigError(f"{key} must be {allowed}, got {value!r}")
+
+    check(cfg.split in ("val", "test"), "split", "val or test", cfg.split)
+    for key in ("samples", "block", "chunk"):
+        check(int(cfg.mc[key]) >= 1, f"mc.{key}", ">= 1", cfg.mc[key])
+    check(all(int(t) >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
+    check(all(float(k) >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))
+    check(cfg.seed >= 0, "seed", ">= 0", cfg.seed)
+
+
+def t_grid(grid: Iterable[int], samples: int) -> list[int]:
+    """The T values evaluated: grid entries up to `samples`, and `samples` itself."""
+    return sorted({int(t) for t in grid if int(t) <= samples} | {samples})
+
+
+def find_checkpoints(path: str | os.PathLike) -> list[Path]:
+    """A .ckpt file; a job dir (its metrics.json names the best checkpoint); or a sweep dir (every job)."""
+    path = Path(path)
+    if path.is_file():
+        return [path]
+    if not path.is_dir():
+        raise ConfigError(f"ckpt: no checkpoint file or directory at {path}")
+    found = []
+    for record_path in sorted(path.rglob("metrics.json"), key=_job_order):
+        record = read_record(record_path)
+        ckpt = record.get("checkpoint")
+        if record.get("status") == "completed" and ckpt and Path(ckpt).is_file():
+            found.append(Path(ckpt))
+    if not found:
+        found = sorted(path.rglob("*.ckpt"))
+    if not found:
+        raise ConfigError(f"ckpt: no checkpoint under {path} (jobs need a checkpoint callback)")
+    return found
+
+
+def _job_order(path: Path) -> tuple:
+    return tuple(int(p) if p.isdigit() else p for p in path.parts)
+
+
+def job_dir_of(ckpt: Path) -> Path | None:
+    """The training job folder holding `ckpt` (the nearest parent with metrics.json), if any."""
+    for parent in ckpt.resolve().parents:
+        if (parent / "metrics.json").is_file():
+            return parent
+    return None
+
+
+# ---- sampling -----------------------------------------------------------------------------------
+def file_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def build_datamodule(module: SteeringModule, cache_dir: str) -> Any:
+    """The training run's datamodule, with frames read from this machine's cache."""
+    data = OmegaConf.create(module.run_config["data"])  # type: ignore[index]
+    data.cache_dir = cache_dir
+    return hydra.utils.instantiate(data)
+
+
+def draw_blocks(
+    module: SteeringModule, loader: Iterable, blocks: range, block: int, seed: int, split: str, mc: DictConfig
+) -> np.ndarray:
+    """Samples (len(blocks) * block, N) in 1/m; block b of batch i always comes from the same seed."""
+    per_batch = []
+    for i, (x, _, _) in enumerate(loader):
+        parts = []
+        for b in blocks:
+            torch.manual_seed(derived_seed(seed, "evaluate", split, i, b))
+            s = mc_samples(
+                module.net,
+                x,
+                block,
+                chunk=int(mc.chunk),
+                precision=str(mc.precision),
+                channels_last=bool(mc.channels_last),
+            )
+            parts.append((s * module.label_scale).double().numpy())
+        per_batch.append(np.concatenate(parts, axis=0))
+    return np.concatenate(per_batch, axis=1)
+
+
+def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray]]:
+    loader = getattr(datamodule, f"{split}_dataloader")()
+    frames = datamodule.frames
+    index = np.asarray(datamodule.dataset(split).indices)
+    return loader, {
+        "index": index,
+        "target": np.asarray(frames.labels[index], dtype=np.float64),
+        "drive": np.asarray(frames.drive[index]),
+        "time_s": np.asarray(frames.time_s[index], dtype=np.float64),
+    }
+
+
+def cached_draw(module: SteeringModule, ckpt: Path, cfg: DictConfig) -> Draw:
+    """At least `mc.samples` samples of the checkpoint on `cfg.split`, from the cache where it has them."""
+    datamodule = build_datamodule(module, str(cfg.paths.cache_dir))
+    datamodule.setup()
+    loader, frames = split_frames(datamodule, cfg.split)
+    stochastic = getattr(module.net, "stochastic", True)  # a deterministic net needs one pass
+    block, wanted = (int(cfg.mc.block), int(cfg.mc.samples)) if stochastic else (1, 1)
+    n_blocks = math.ceil(wanted / block)
+    data = {k: v for k, v in module.run_config["data"].items() if k != "cache_dir"}  # type: ignore[index]
+    spec = {
+        "version": SAMPLES_VERSION,
+        "checkpoint": file_digest(ckpt),
+        "data": data,
+        "split": cfg.split,
+        "seed": int(cfg.seed),
+        "block": block,
+        "chunk": int(cfg.mc.chunk),
+        "precision": str(cfg.mc.precision),
+        "channels_last": bool(cfg.mc.channels_last),
+    }
+    if not cfg.mc.cache:
+        samples = draw_blocks(module, loader, range(n_blocks), block, cfg.seed, cfg.split, cfg.mc)
+        return Draw(samples=samples, **frames)
+    root = Path(cfg.paths.cache_dir) / "mc-samples"
+    root.mkdir(parents=True, exist_ok=True)
+    entry = root / f"{cache_key(spec)}.npy"
+    with open(root / f".{entry.stem}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # parallel jobs on one checkpoint wait for one draw
+        samples = np.load(entry) if entry.exists() else np.zeros((0, len(frames["index"])))
+        have = samples.shape[0] // block
+        if have < n_blocks:
+            extra = draw_blocks(module, loader, range(have, n_blocks), block, cfg.seed, cfg.split, cfg.mc)
+            samples = np.concatenate([samples[: have * block], extra], axis=0)
+            _atomic_save(entry, samples)
+    return Draw(samples=samples, **frames)
+
+
+def _atomic_save(path: Path, array: np.ndarray) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npy", dir=path.parent)
+    os.close(fd)
+    np.save(tmp, array)
+    os.replace(tmp, path)
+
+
+# ---- metrics over T and kappa -------------------------------------------------------------------
+def prefix_metrics(draw: Draw, grid: Sequence[int], tau_inv: float) -> dict[str, list[float | None]]:
+    """Metric name -> values over `grid`, each from the first t samples (population variance + tau)."""
+    columns: dict[str, list[float | None]] = {}
+    for t in grid:
+        s = draw.samples[: min(t, len(draw.samples))]
+        metrics = split_metrics(draw.target, s.mean(0), s.var(0) + tau_inv)
+        for key, value in metrics.items():
+            columns.setdefault(key, []).append(value)
+    return columns
+
+
+def simulated_human(draw: Draw, noise_std: float, reaction_s: float, seed: int) -> np.ndarray:
+    """The human's command per frame: the ground truth of `reaction_s` ago plus noise, drive by drive."""
+    order = np.lexsort((draw.time_s, draw.drive))
+    u_human = np.empty(len(order))
+    driver = SimulatedHuman(noise_std=noise_std, reaction_s=reaction_s)
+    for drive in np.unique(draw.drive):
+        rows = order[draw.drive[order] == drive]
+        steps = np.diff(draw.time_s[rows])
+        dt = float(np.median(steps)) if len(steps) else 0.05
+        u_human[rows], _ = driver.track(draw.target[rows], dt, derived_seed(seed, "human", str(drive)))
+    return u_human
+
+
+def kappa_curve(draw: Draw, kappas: Sequence[float], u_human: np.ndarray, tau_inv: float) -> dict[str, Any]:
+    """Blended-command RMSE and mean human share per kappa, with the network-only and human-only RMSE."""
+    mean, var = draw.samples.mean(0), draw.samples.var(0) + tau_inv
+
+    def rmse(u: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((u - draw.target) ** 2)))
+
+    return {
+        "kappa": [float(k) for k in kappas],
+        "rmse": [rmse(blend(mean, u_human, var, float(k))) for k in kappas],
+        "human_share": [float(np.mean(human_share(var, float(k)))) for k in kappas],
+        "rmse_network": rmse(mean),
+        "rmse_human": rmse(u_human),
+    }
+
+
+def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
+    module = load_module(ckpt)
+    draw = cached_draw(module, ckpt, cfg)
+    grid = t_grid(cfg.mc.t_grid, int(cfg.mc.samples))
+    run = module.run_config or {}
+    job = job_dir_of(ckpt)
+    u_human = simulated_human(draw, float(cfg.human.noise_std), float(cfg.human.reaction_s), int(cfg.seed))
+    return {
+        "checkpoint": str(ckpt.resolve()),
+        "job_dir": str(job) if job else None,
+        "dropout": run.get("dropout", {}).get("kind"),
+        "run_seed": run.get("seed"),
+        "samples_drawn": int(draw.samples.shape[0]),
+        "tau_inv": module.tau_inv,
+        "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, module.tau_inv)},
+        "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, module.tau_inv),
+    }
+
+
+def evaluate(cfg: DictConfig) -> dict[str, Any]:
+    """Evaluate every checkpoint `cfg.ckpt` names; the record written to `evaluation.json`."""
+    validate(cfg)
+    checkpoints = find_checkpoints(cfg.ckpt)
+    settings = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(settings, dict)
+    settings.pop("paths", None)
+    return {
+        "status": "completed",
+        "split": cfg.split,
+        "seed": int(cfg.seed),
+        "samples": int(cfg.mc.samples),
+        "human": dict(cfg.human),
+        "settings": settings,
+        "checkpoints": [evaluate_checkpoint(c, cfg) for c in checkpoints],
+    }
+
+
+# ---- outputs ------------------------------------------------------------------------------------
+T_CURVE_METRICS = ("rmse", "nll", "calibration_error", "mue", "spearman", "ause")
+
+
+def write_outputs(record: dict[str, Any], out: Path) -> None:
+    """evaluation.json, t_curve.csv, kappa_curve.csv and the T and kappa figures in `out`."""
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "evaluation.json", record)
+    rows = record["checkpoints"]
+    t_rows = [
+        [r["checkpoint"], r["dropout"], r["run_seed"], t, *(r["t"]["metrics"][m][i] for m in T_CURVE_METRICS)]
+        for r in rows
+        for i, t in enumerate(r["t"]["grid"])
+    ]
+    _write_csv(out / "t_curve.csv", ["checkpoint", "dropout", "run_seed", "T", *T_CURVE_METRICS], t_rows)
+    k_rows = [
+        [r["checkpoint"], r["dropout"], r["run_seed"], k, r["kappa"]["rmse"][i], r["kappa"]["human_share"][i]]
+        for r in rows
+        for i, k in enumerate(r["kappa"]["kappa"])
+    ]
+    _write_csv(
+        out / "kappa_curve.csv", ["checkpoint", "dropout", "run_seed", "kappa", "rmse", "human_share"], k_rows
+    )
+    by_kind: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by_kind.setdefault(str(r["dropout"]), []).append(r)
+    for metric in ("rmse", "nll", "calibration_error"):
+        groups = _common_grid(by_kind, lambda r, m=metric: (r["t"]["grid"], r["t"]["metrics"][m]))
+        if groups:
+            grid = next(iter(groups.values()))[0]
+            metric_curve(
+                grid,
+                {k: v for k, (_, v) in groups.items()},
+                "T (MC samples)",
+                f"{record['split']} {metric}",
+                log_x=True,
+            ).savefig(out / f"t_curve_{metric}.png", dpi=120)
+    for key, label in (("rmse", "blended-command RMSE (1/m)"), ("human_share", "mean human share s")):
+        groups = _common_grid(by_kind, lambda r, key=key: (r["kappa"]["kappa"], r["kappa"][key]))
+        if groups:
+            grid = np.asarray(next(iter(groups.values()))[0])
+            x = np.where(grid > 0, grid, np.nan)  # kappa = 0 (network only) has no place on a log axis
+            metric_curve(
+                x, {k: v for k, (_, v) in groups.items()}, "kappa (m$^2$)", label, log_x=True
+            ).savefig(out / f"kappa_curve_{key}.png", dpi=120)
+
+
+def _common_grid(by_kind: dict[str, list[dict[str, Any]]], get: Any) -> dict[str, tuple[list, np.ndarray]]:
+    """Per dropout kind: the shared x grid and the (runs, len(x)) values (NaN where undefined)."""
+    out = {}
+    for kind, rows in by_kind.items():
+        pairs = [get(r) for r in rows]
+        grid = pairs[0][0]
+        if all(p[0] == grid for p in pairs):  # None (undefined at T = 1) becomes a gap in the curve
+            out[kind] = (grid, np.asarray([[np.nan if v is None else v for v in p[1]] for p in pairs]))
+    return out
+
+
+def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(header)
+        writer.writerows(rows)

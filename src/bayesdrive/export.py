@@ -1,0 +1,145 @@
+"""A self-contained MC-dropout predictor for the car: frames in, (mean, variance) out, T passes inside.
+
+The exported graph repeats each frame T times and draws its dropout noise with `rand_like`/`randn_like`
+(ONNX RandomUniformLike/RandomNormalLike), because in-place `bernoulli_` on a fresh tensor, as the
+training modules draw it, has no ONNX form. The noise has the same distribution as the training
+modules' (Bernoulli keep mask scaled by 1/p, or N(1, (1-p)/p)), per element or per feature map.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig
+from torch import nn
+
+from bayesdrive.checkpoints import load_module
+from bayesdrive.config import ConfigError
+from bayesdrive.dropout import GaussianDropout, StochasticDropout
+from bayesdrive.sampling import parse_layers
+
+FORMATS = ("onnx", "torchscript")
+SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}
+# noise kinds (literals below, as TorchScript reads no module globals): 0 none, 1 Bernoulli, 2 Gaussian
+
+
+def _noise_code(noise: StochasticDropout | None) -> tuple[int, bool, float]:
+    if noise is None:
+        return 0, False, 1.0
+    kind = 2 if isinstance(noise, GaussianDropout) else 1
+    return kind, bool(noise.per_channel), float(noise.keep_prob)
+
+
+class MCPredictor(nn.Module):
+    """(B, C, H, W) frames normalised to [-1, 1] -> (mean, var), each (B,), in 1/m.
+
+    `var` is the population variance of the T passes plus the fitted homoscedastic `tau_inv`, as
+    `SteeringModule.predict_step` reports it.
+    """
+
+    def __init__(self, net: nn.Module, samples: int, label_scale: float = 1.0, tau_inv: float = 0.0) -> None:
+        super().__init__()
+        layout = parse_layers(net)
+        if layout is None:
+            raise ValueError(f"export needs a SteeringNet-shaped network, got {type(net).__name__}")
+        if samples < 1:
+            raise ValueError(f"samples must be >= 1, got {samples}")
+        convs, fcs = layout
+        self.input_shape = tuple(int(v) for v in getattr(net, "input_shape", ()))
+        if len(self.input_shape) != 3:
+            raise ValueError("export needs the network's input_shape (C, H, W)")
+        self.convs = nn.ModuleList([copy.deepcopy(layer.op) for layer in convs])
+        self.fcs = nn.ModuleList([copy.deepcopy(layer.op) for layer in fcs])
+        codes = [_noise_code(layer.noise) for layer in convs + fcs]
+        self.kinds = [c[0] for c in codes]
+        self.per_channel = [c[1] for c in codes]
+        self.keep = [c[2] for c in codes]
+        self.relu = [True] * (len(codes) - 1) + [False]
+        self.samples = int(samples)
+        self.label_scale = float(label_scale)
+        self.tau_inv = float(tau_inv)
+        self.eval()
+
+    def _noise(self, a: torch.Tensor, i: int) -> torch.Tensor:
+        kind, keep = self.kinds[i], self.keep[i]
+        if kind == 0:
+            return a
+        ref = a[:, :, :1, :1] if self.per_channel[i] else a
+        if kind == 1:
+            return a * ((torch.rand_like(ref) < keep).to(a.dtype) / keep)
+        return a * (torch.randn_like(ref) * ((1.0 - keep) / keep) ** 0.5 + 1.0)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        i = 0
+        a = x
+        for conv in self.convs:
+            a = torch.relu(conv(a))
+            if i == 0:  # conv1 is deterministic: run it once, then make T copies of each frame
+                c, h, w = a.shape[1], a.shape[2], a.shape[3]
+                a = a.unsqueeze(1).expand(-1, self.samples, -1, -1, -1).reshape(-1, c, h, w)
+            a = self._noise(a, i)
+            i += 1
+        a = a.flatten(1)
+        for fc in self.fcs:
+            a = fc(a)
+            if self.relu[i]:
+                a = torch.relu(a)
+            a = self._noise(a, i)
+            i += 1
+        s = a.reshape(-1, self.samples) * self.label_scale
+        mean = s.mean(dim=1)
+        var = (s - mean.unsqueeze(1)).pow(2).mean(dim=1) + self.tau_inv
+        return mean, var
+
+
+def predictor(module: nn.Module, samples: int | None = None) -> MCPredictor:
+    """The MC predictor of a trained SteeringModule, with its label scale and fitted tau_inv."""
+    t = int(samples if samples is not None else module.mc["samples"])
+    return MCPredictor(module.net, t, float(module.label_scale), float(module.tau_inv))
+
+
+def export(model: MCPredictor, path: str | os.PathLike, fmt: str, opset: int = 17) -> Path:
+    """Write `model` as ONNX or TorchScript; the file appears only once complete (atomic rename)."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    example = torch.zeros(2, *model.input_shape)
+    try:
+        if fmt == "onnx":
+            torch.onnx.export(
+                model,
+                (example,),
+                str(tmp),
+                dynamo=False,
+                opset_version=opset,
+                input_names=["frames"],
+                output_names=["mean", "var"],
+                dynamic_axes={"frames": {0: "batch"}, "mean": {0: "batch"}, "var": {0: "batch"}},
+            )
+        else:
+            torch.jit.save(torch.jit.script(model), str(tmp))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def export_checkpoint(cfg: DictConfig) -> Path:
+    """`python export.py`: check the config, rebuild the checkpoint's module, write its MC predictor."""
+    if cfg.format not in FORMATS:
+        raise ConfigError(f"format must be one of {', '.join(FORMATS)}, got {cfg.format!r}")
+    if cfg.samples is not None and int(cfg.samples) < 1:
+        raise ConfigError(f"samples must be >= 1, got {cfg.samples}")
+    if not Path(cfg.ckpt).is_file():
+        raise ConfigError(f"ckpt {cfg.ckpt} is not a file")
+    try:
+        model = predictor(load_module(cfg.ckpt), cfg.samples)
+    except (ValueError, KeyError, RuntimeError) as err:
+        raise ConfigError(f"ckpt {cfg.ckpt}: {err}") from err
+    out = Path(cfg.output or Path(cfg.paths.output_dir) / f"steering_mc{SUFFIX[cfg.format]}")
+    return export(model, out, cfg.format, opset=int(cfg.opset))

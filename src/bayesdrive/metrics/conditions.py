@@ -1,0 +1,60 @@
+"""Metrics per driving condition, and how well the predictive variance flags held-out conditions."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from scipy.stats import rankdata
+
+from bayesdrive.metrics.uncertainty import split_metrics
+
+
+def condition_names(tags: Mapping[str, np.ndarray]) -> dict[tuple[str, str], str]:
+    """A metric name per (tag, value): the value itself, or `tag_value` where values repeat across tags."""
+    pairs = [(k, str(v)) for k, vals in tags.items() for v in np.unique(vals) if str(v)]
+    values = [v for _, v in pairs]
+    return {(k, v): v if values.count(v) == 1 else f"{k}_{v}" for k, v in pairs}
+
+
+def condition_metrics(arrays: Mapping[str, np.ndarray], tags: Mapping[str, np.ndarray]) -> dict[str, dict]:
+    """`split_metrics` of the frames of each condition; `tags` are per global frame index."""
+    index = np.asarray(arrays["index"], dtype=np.int64)
+    out = {}
+    for (key, value), name in condition_names(tags).items():
+        mask = np.asarray(tags[key])[index] == value
+        if mask.any():
+            sub = {k: np.asarray(arrays[k])[mask] for k in ("target", "mean", "var")}
+            out[name] = split_metrics(sub["target"], sub["mean"], sub["var"]) | {"n": int(mask.sum())}
+    return out
+
+
+def auroc(score: np.ndarray, positive: np.ndarray) -> float | None:
+    """Area under the ROC curve of `score` separating positives from negatives (ties count half)."""
+    positive = np.asarray(positive, dtype=bool)
+    n_pos, n_neg = int(positive.sum()), int((~positive).sum())
+    if not n_pos or not n_neg:
+        return None
+    ranks = rankdata(np.asarray(score, dtype=np.float64))
+    return float((ranks[positive].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def ood_summary(arrays: Mapping[str, np.ndarray], heldout: np.ndarray) -> dict[str, float | int | None]:
+    """Does the variance rise on frames of held-out conditions? AUROC of var, and mean var of each group."""
+    index = np.asarray(arrays["index"], dtype=np.int64)
+    out_mask = np.asarray(heldout, dtype=bool)[index]
+    var = np.asarray(arrays["var"], dtype=np.float64)
+    err = (np.asarray(arrays["target"]) - np.asarray(arrays["mean"])) ** 2
+
+    def mean(x: np.ndarray) -> float | None:
+        return float(x.mean()) if len(x) else None
+
+    return {
+        "auroc_var": auroc(var, out_mask),
+        "n_in": int((~out_mask).sum()),
+        "n_out": int(out_mask.sum()),
+        "var_in": mean(var[~out_mask]),
+        "var_out": mean(var[out_mask]),
+        "rmse_in": None if not (~out_mask).any() else float(np.sqrt(err[~out_mask].mean())),
+        "rmse_out": None if not out_mask.any() else float(np.sqrt(err[out_mask].mean())),
+    }

@@ -1,0 +1,226 @@
+"""`drive.py` jobs through the real config: episode outputs, bad input, the kappa trade-off, replay."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from bayesdrive.config import ConfigError
+from bayesdrive.control.driving import drive
+from bayesdrive.control.tradeoff import write_tradeoff
+from conftest import ROOT, compose_config  # tests/conftest.py
+
+SHORT = ("sim.duration_s=3", "sim.image_size=[33,100]", "output.animation_every=5")
+TINY_LOG = (
+    "data.source.train_drives=1",
+    "data.source.val_drives=1",
+    "data.source.test_drives=2",
+    "data.source.frames_per_drive=20",
+    "data.source.height=33",
+    "data.source.width=100",
+    "data.image_shape=[3,33,100]",
+    "sim.image_size=[33,100]",
+    "++data.source.conditions=null",
+)
+
+
+def run_drive(out: Path, *overrides: str) -> dict:
+    return drive(compose_config(list(overrides), out, config_name="drive"))
+
+
+def test_episode_writes_metrics_plot_animation_and_trace(tmp_path):
+    record = run_drive(tmp_path, *SHORT, "sim.conditions=[[0,clear],[1.5,night]]", "control.kappa=1.0")
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["status"] == "completed" and saved["task"] == "episode" and saved["policy"] == "shared"
+    assert saved["episode"]["steps"] == 60 == record["episode"]["steps"]
+    assert set(saved["by_condition"]) == {"clear", "night"}
+    assert (
+        saved["by_condition"]["night"]["mean_share"]
+        > 0.99
+        > 0.01
+        > saved["by_condition"]["clear"]["mean_share"]
+    )
+    trace = np.load(tmp_path / "trace.npz")
+    assert len(trace["e"]) == 60
+    assert saved["episode"]["mean_abs_offset_m"] == pytest.approx(np.abs(trace["e"]).mean())
+    with Image.open(tmp_path / "animation.gif") as gif:
+        assert gif.n_frames == 12 and gif.size == (300, 99 + 46)
+    assert (tmp_path / "trajectory.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("control.kappa=-1", "control.kappa"),
+        ("ckpt=/no/such.ckpt", "ckpt"),
+        ("sim.conditions=[[0,snow]]", "sim.conditions"),
+        ("human.noise_std=-1", "human.noise_std"),
+        ("task=fly", "task"),
+        ("control.share=cubic", "control.share"),
+    ],
+)
+def test_bad_input_names_the_key_and_writes_no_record(tmp_path, override, key):
+    with pytest.raises(ConfigError, match=key):
+        run_drive(tmp_path, *SHORT, override)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_kappa_sweep_gives_the_tradeoff_with_both_baselines(tmp_path):
+    for i, kappa in enumerate(("0", "1.0", "inf")):
+        run_drive(
+            tmp_path / str(i),
+            *SHORT,
+            "sim.duration_s=2",
+            "output.animation=false",
+            "output.plot=false",
+            "sim.conditions=[[0,clear],[1,night]]",
+            f"control.kappa={kappa}",
+        )
+    rows = {r["policy"]: r for r in write_tradeoff(tmp_path)}
+    assert set(rows) == {"network", "shared", "human"}
+    assert rows["network"]["mean_share"] == 0.0 and rows["human"]["mean_share"] == 1.0
+    assert 0.3 < rows["shared"]["mean_share"] < 1.0
+    saved = json.loads((tmp_path / "tradeoff.json").read_text())["rows"]
+    assert [r["policy"] for r in saved] == ["network", "shared", "human"]
+    assert (tmp_path / "tradeoff.png").exists()
+
+
+def test_replay_of_a_recorded_drive_scores_the_blend_per_kappa(tmp_path):
+    record = run_drive(
+        tmp_path,
+        "task=replay",
+        *TINY_LOG,
+        "replay.kappas=[0,1,10,inf]",
+        "perception.oracle.var.clear=1e-4",
+        "human=noisy",
+    )
+    rows = record["replay"]
+    assert [r["policy"] for r in rows] == ["network", "shared", "shared", "human"]
+    arrays = np.load(tmp_path / "replay.npz")
+    assert len(arrays["target"]) == record["frames"] == 40 and record["drives"] == 2
+    rmse = lambda u: float(np.sqrt(np.mean((u - arrays["target"]) ** 2)))  # noqa: E731
+    assert rows[0]["rmse"] == pytest.approx(rmse(arrays["mean"]))
+    assert rows[-1]["rmse"] == pytest.approx(rmse(arrays["human"]))
+    for row in (rows[0], rows[-1]):  # a constant share of 0 or 1 is the baseline itself
+        assert row["rmse_same_effort"] == pytest.approx(row["rmse"])
+    shares = [r["mean_share"] for r in rows]
+    assert shares == sorted(shares) and shares[0] == 0.0 and shares[-1] == 1.0
+    assert rows[1]["mean_share"] == pytest.approx(0.25, rel=0.05)  # var 1e-4 over var_unit 4e-4
+    assert json.loads((tmp_path / "metrics.json").read_text())["replay"][1]["kappa"] == 1.0
+    assert (tmp_path / "replay.png").exists()
+
+
+@pytest.mark.slow
+def test_wandb_offline_run_holds_the_episode(tmp_path, monkeypatch):
+    from bayesdrive.tracking import offline_runs, read_offline_run
+
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    run_drive(tmp_path, *SHORT, "wandb.enabled=true", "sim.duration_s=1")
+    (run_dir,) = offline_runs(tmp_path)
+    run = read_offline_run(run_dir)
+    assert run.job_type == "episode"
+    assert run.summary["episode/steps"] == 20
+    logged = run.logged_keys()
+    assert {"animation", "plot", "episode/mean_share"} <= logged
+
+
+@pytest.mark.slow
+def test_cli_sweep_writes_the_tradeoff(tmp_path):
+    cmd = [
+        sys.executable,
+        str(ROOT / "drive.py"),
+        "-m",
+        "control.kappa=0,inf",
+        *SHORT,
+        "output.animation=false",
+        f"hydra.sweep.dir={tmp_path}",
+    ]
+    done = subprocess.run(
+        cmd,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={"OMP_NUM_THREADS": "1", "WANDB_MODE": "disabled", "PATH": "/usr/bin:/bin"},
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = json.loads((tmp_path / "tradeoff.json").read_text())["rows"]
+    assert [r["policy"] for r in rows] == ["network", "human"]
+    assert all((tmp_path / str(i) / "metrics.json").exists() for i in (0, 1))
+    assert math.isclose(rows[1]["mean_share"], 1.0)
+
+
+@pytest.mark.slow
+def test_cli_bad_value_exits_with_one_line_error(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "drive.py"), "control.kappa=-2", f"hydra.run.dir={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={"OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"},
+    )
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines()[-1].startswith("error: control.kappa must be >= 0")
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_frame_tags_become_schedule_condition_names():
+    from bayesdrive.control.replay import condition_names
+    from bayesdrive.control.world import parse_condition
+
+    tags = {
+        "road": np.array(["rural", "highway"]),
+        "time": np.array(["day", "night"]),
+        "weather": np.array(["clear", "fog"]),
+        "shadows": np.array(["no_shadows", "shadows"]),
+        "traffic": np.array(["open_road", "vehicle_ahead"]),
+    }
+    names = condition_names(tags, 2)
+    assert names == ["clear", "highway+night+fog+shadows+vehicle_ahead"]
+    assert parse_condition(names[1]).vehicle_ahead
+    assert condition_names({}, 3) == ["clear"] * 3
+
+
+@pytest.mark.slow
+def test_trained_checkpoint_drives_and_replays(tmp_path, make_config):
+    from bayesdrive.training import train
+
+    record = train(make_config("callbacks=model_checkpoint", output_dir=tmp_path / "train"))
+    ckpt = record["checkpoint"]
+    assert ckpt and Path(ckpt).is_file()
+    world = [
+        f"data.source.{k}={v}"
+        for k, v in {
+            "train_drives": 2,
+            "val_drives": 1,
+            "test_drives": 1,
+            "frames_per_drive": 16,
+            "frame_spacing_m": 6.0,
+        }.items()
+    ]
+    episode = run_drive(
+        tmp_path / "drive",
+        f"ckpt={ckpt}",
+        "sim.duration_s=0.5",
+        "perception.samples=3",
+        "output.animation_every=1",
+    )
+    assert episode["perception"] == "network" and episode["episode"]["steps"] == 10
+    assert episode["episode"]["mean_var"] > 0
+    replay = run_drive(
+        tmp_path / "replay",
+        "task=replay",
+        f"ckpt={ckpt}",
+        "perception.samples=3",
+        *world,
+        "replay.kappas=[0,inf]",
+    )
+    assert replay["frames"] == 16 and [r["policy"] for r in replay["replay"]] == ["network", "human"]
+    preds = np.load(tmp_path / "train" / "predictions" / "test.npz")
+    arrays = np.load(tmp_path / "replay" / "replay.npz")
+    np.testing.assert_allclose(np.sort(arrays["target"]), np.sort(preds["target"]), rtol=1e-6)

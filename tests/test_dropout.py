@@ -1,0 +1,75 @@
+import pytest
+import torch
+
+from bayesdrive.dropout import (
+    BernoulliDropout,
+    GaussianDropout,
+    SpatialBernoulliDropout,
+    SpatialGaussianDropout,
+    make_dropout,
+    mc_dropout,
+)
+
+
+@pytest.fixture(autouse=True)
+def _seed() -> None:
+    torch.manual_seed(0)
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.9])
+def test_element_keep_rate_and_mean(keep: float) -> None:
+    layer = BernoulliDropout(keep).train()
+    out = layer(torch.ones(200, 64, 10, 10))
+    kept = (out > 0).float().mean().item()
+    assert kept == pytest.approx(keep, abs=0.005)
+    assert out.mean().item() == pytest.approx(1.0, abs=0.01)
+    assert torch.allclose(out[out > 0], torch.tensor(1 / keep))
+
+
+def test_spatial_masks_are_constant_over_hw_and_vary_over_channels() -> None:
+    layer = SpatialBernoulliDropout(0.5).train()
+    out = layer(torch.ones(64, 32, 7, 9))
+    flat = out.flatten(2)
+    assert torch.all(flat.amax(-1) == flat.amin(-1)), "a feature map was partly dropped"
+    per_channel = flat[..., 0]
+    assert 0 < (per_channel > 0).float().mean() < 1
+    assert (per_channel > 0).float().mean().item() == pytest.approx(0.5, abs=0.05)
+    # different samples of the batch get different masks
+    assert not torch.equal(per_channel[0], per_channel[1])
+
+
+def test_spatial_on_fc_layers_is_element_wise() -> None:
+    assert type(make_dropout("spatial", 0.5, spatial_input=False)) is BernoulliDropout
+    assert type(make_dropout("gaussian_spatial", 0.5, spatial_input=False)) is GaussianDropout
+    assert type(make_dropout("gaussian_spatial", 0.5, spatial_input=True)) is SpatialGaussianDropout
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.8])
+def test_gaussian_noise_has_mean_one_and_variance_1_minus_p_over_p(keep: float) -> None:
+    out = GaussianDropout(keep).train()(torch.ones(500_000))
+    assert out.mean().item() == pytest.approx(1.0, abs=0.01)
+    assert out.var().item() == pytest.approx((1 - keep) / keep, rel=0.02)
+
+
+def test_gaussian_spatial_noise_is_shared_per_channel() -> None:
+    out = SpatialGaussianDropout(0.5).train()(torch.ones(2000, 8, 3, 3)).flatten(2)
+    assert torch.all(out.amax(-1) == out.amin(-1))
+    assert out[..., 0].var().item() == pytest.approx(1.0, rel=0.05)
+
+
+def test_eval_mode_is_identity_unless_mc_is_on() -> None:
+    net = torch.nn.Sequential(torch.nn.Linear(4, 4), BernoulliDropout(0.5)).eval()
+    x = torch.ones(1000, 4)
+    assert torch.equal(net(x), net(x))
+    with mc_dropout(net):
+        assert not torch.equal(net(x), net(x))
+        assert not net.training
+    assert torch.equal(net(x), net(x))
+
+
+def test_none_is_identity_and_bad_keep_prob_is_rejected() -> None:
+    assert isinstance(make_dropout("none", 0.5, True), torch.nn.Identity)
+    with pytest.raises(ValueError, match="keep_prob"):
+        BernoulliDropout(0.0)
+    with pytest.raises(ValueError, match="dropout.kind"):
+        make_dropout("bogus", 0.5, True)

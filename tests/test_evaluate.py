@@ -1,0 +1,128 @@
+"""Evaluation from checkpoints: T prefixes of one seeded draw, the sample cache, kappa offline."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import DictConfig
+
+from bayesdrive import evaluation
+from bayesdrive.config import ConfigError
+from bayesdrive.training import train
+from conftest import compose_config
+
+
+@pytest.fixture(scope="module")
+def job(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One tiny trained job with a checkpoint."""
+    folder = tmp_path_factory.mktemp("job")
+    cfg = compose_config(["debug=fast", "mc.precision=fp32", "callbacks=model_checkpoint", "seed=4"], folder)
+    record = train(cfg)
+    assert record["status"] == "completed" and record["checkpoint"]
+    return folder
+
+
+def eval_config(tmp_path: Path, ckpt: Path, *overrides: str) -> DictConfig:
+    return compose_config(
+        [f"ckpt={ckpt}", "mc.t_grid=[1,2,3,5,12]", "mc.block=4", *overrides], tmp_path, config_name="evaluate"
+    )
+
+
+def test_t_prefixes_equal_separate_evaluations(job: Path, tmp_path: Path) -> None:
+    one_pass = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=12", "mc.cache=false"))
+    (big,) = one_pass["checkpoints"]
+    assert big["t"]["grid"] == [1, 2, 3, 5, 12] and big["samples_drawn"] == 12
+    for t in (2, 5):
+        separate = evaluation.evaluate(eval_config(tmp_path, job, f"mc.samples={t}", "mc.cache=false"))
+        (small,) = separate["checkpoints"]
+        assert small["t"]["grid"][-1] == t
+        i = big["t"]["grid"].index(t)
+        assert {k: v[-1] for k, v in small["t"]["metrics"].items()} == {
+            k: v[i] for k, v in big["t"]["metrics"].items()
+        }
+    rmse = big["t"]["metrics"]["rmse"]
+    assert len(set(rmse)) > 1  # the T curve is a curve: more samples move the mean
+    assert big["t"]["metrics"]["nll"][0] is None  # one sample: no variance, no NLL
+
+
+def test_the_cache_is_reused_and_extended(job: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[range] = []
+    real = evaluation.draw_blocks
+    monkeypatch.setattr(
+        evaluation, "draw_blocks", lambda m, l, blocks, *a: calls.append(blocks) or real(m, l, blocks, *a)
+    )
+    fresh = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", "mc.cache=false"))
+    first = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5"))
+    again = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=8"))  # 2 blocks of 4 are cached
+    more = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=12"))
+    assert calls == [range(0, 2), range(0, 2), range(2, 3)]
+    assert fresh["checkpoints"][0]["t"] == first["checkpoints"][0]["t"]
+    i = more["checkpoints"][0]["t"]["grid"].index(5)
+    assert (
+        more["checkpoints"][0]["t"]["metrics"]["rmse"][i]
+        == first["checkpoints"][0]["t"]["metrics"]["rmse"][-1]
+    )
+    assert again["checkpoints"][0]["samples_drawn"] == 8 and more["checkpoints"][0]["samples_drawn"] == 12
+    other_seed = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", "seed=1"))
+    assert other_seed["checkpoints"][0]["t"] != first["checkpoints"][0]["t"] and len(calls) == 4
+
+
+def test_kappa_curve_runs_from_network_to_human(job: Path, tmp_path: Path) -> None:
+    kappas = "kappa=[0,1e3,1e5,1e12]"
+    ideal = evaluation.evaluate(eval_config(tmp_path, job, kappas, "human.noise_std=0", "human.reaction_s=0"))
+    k = ideal["checkpoints"][0]["kappa"]
+    assert k["human_share"][0] == 0 and k["rmse"][0] == pytest.approx(k["rmse_network"])
+    assert k["rmse_human"] == 0 and k["human_share"] == sorted(k["human_share"])
+    assert k["human_share"][-1] == pytest.approx(1.0) and k["rmse"][-1] == pytest.approx(0.0, abs=1e-12)
+    assert k["rmse"] == sorted(k["rmse"], reverse=True)  # an ideal human only helps
+    noisy = evaluation.evaluate(
+        eval_config(tmp_path, job, kappas, "human.noise_std=0.01", "human.reaction_s=0")
+    )
+    assert noisy["checkpoints"][0]["kappa"]["rmse_human"] == pytest.approx(0.01, rel=0.5)
+
+
+def test_outputs_and_checkpoint_discovery(job: Path, tmp_path: Path) -> None:
+    assert evaluation.find_checkpoints(job) == [
+        Path(json.loads((job / "metrics.json").read_text())["checkpoint"])
+    ]
+    assert evaluation.find_checkpoints(job.parent) == evaluation.find_checkpoints(job)  # a "sweep" of one
+    record = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5"))
+    assert record["checkpoints"][0]["job_dir"] == str(job.resolve())
+    evaluation.write_outputs(record, tmp_path / "out")
+    names = {p.name for p in (tmp_path / "out").iterdir()}
+    assert {
+        "evaluation.json",
+        "t_curve.csv",
+        "kappa_curve.csv",
+        "t_curve_rmse.png",
+        "kappa_curve_rmse.png",
+    } <= names
+    rows = (tmp_path / "out" / "t_curve.csv").read_text().splitlines()
+    assert len(rows) == 1 + 4  # header + T in [1, 2, 3, 5]
+    assert math.isclose(float(rows[-1].split(",")[4]), record["checkpoints"][0]["t"]["metrics"]["rmse"][-1])
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("split=train", "split must be val or test"),
+        ("mc.samples=0", "mc.samples must be >= 1"),
+        ("kappa=[1,-2]", "kappa must be a list of values >= 0"),
+    ],
+)
+def test_bad_settings_name_the_key(job: Path, tmp_path: Path, override: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        evaluation.evaluate(eval_config(tmp_path, job, override))
+
+
+def test_missing_checkpoint_is_one_line_error(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="ckpt: no checkpoint file or directory at"):
+        evaluation.evaluate(eval_config(tmp_path, tmp_path / "nope.ckpt"))
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ConfigError, match="ckpt: no checkpoint under"):
+        evaluation.find_checkpoints(tmp_path / "empty")
+    assert not np.any([p.suffix == ".json" for p in tmp_path.rglob("*")])

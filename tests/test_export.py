@@ -1,0 +1,129 @@
+"""Exported MC predictors (ONNX, TorchScript): same distribution as the eager sampler; the CLI writes them."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import onnxruntime as ort
+import pytest
+import torch
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+import bayesdrive.config  # noqa: F401  (registers the train schema the composed config needs)
+from bayesdrive.checkpoints import load_module
+from bayesdrive.config import ConfigError
+from bayesdrive.export import export, export_checkpoint, predictor
+from bayesdrive.sampling import mc_samples
+from conftest import compose_config
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ("data.image_shape=[3,53,64]", "model.net.conv_channels=[4,4,4,4,4]", "model.net.fc_widths=[16,8]")
+
+
+@pytest.fixture
+def checkpoint(make_config, tmp_path: Path):
+    """A checkpoint as training writes it (weights, run config, fitted tau), of a small network."""
+
+    def make(*overrides: str) -> Path:
+        cfg = make_config(*SMALL, *overrides)
+        torch.manual_seed(0)
+        module = instantiate(cfg.model)
+        module.set_label_statistics(0.0, 0.02)
+        module.tau_inv = 1e-5
+        module.run_config = OmegaConf.to_container(cfg, resolve=True)
+        state = {"state_dict": module.state_dict()}
+        module.on_save_checkpoint(state)
+        path = tmp_path / "model.ckpt"
+        torch.save(state, path)
+        return path
+
+    return make
+
+
+def runner(path: Path, fmt: str):
+    if fmt == "onnx":
+        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        return lambda x: [torch.from_numpy(a) for a in session.run(None, {"frames": x.numpy()})]
+    scripted = torch.jit.load(str(path))
+    return lambda x: [a.detach() for a in scripted(x)]
+
+
+@pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
+def test_without_dropout_the_export_is_the_network(checkpoint, tmp_path: Path, fmt: str) -> None:
+    module = load_module(checkpoint("dropout=none"))
+    run = runner(export(predictor(module, samples=5), tmp_path / f"m.{fmt}", fmt), fmt)
+    x = torch.randn(3, 3, 53, 64)
+    mean, var = run(x)
+    with torch.no_grad():
+        expected = module.net(x) * module.label_scale
+    torch.testing.assert_close(mean, expected, rtol=1e-4, atol=1e-7)
+    torch.testing.assert_close(var, torch.full((3,), 1e-5), rtol=1e-3, atol=1e-9)
+
+
+SLOW = pytest.mark.slow
+
+
+@pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
+@pytest.mark.parametrize(
+    "kind", ["spatial", pytest.param("element", marks=SLOW), pytest.param("gaussian_spatial", marks=SLOW)]
+)
+def test_export_matches_the_eager_sampler_in_distribution(
+    checkpoint, tmp_path: Path, fmt: str, kind: str
+) -> None:
+    module = load_module(checkpoint(f"dropout={kind}"))
+    t, runs = 10, 100
+    run = runner(export(predictor(module, samples=t), tmp_path / f"m.{fmt}", fmt), fmt)
+    x = torch.randn(3, 3, 53, 64, generator=torch.Generator().manual_seed(3))
+    out = [run(x) for _ in range(runs)]
+    means = torch.stack([o[0] for o in out]).double()
+    vars_ = torch.stack([o[1] for o in out]).double() - module.tau_inv
+    assert means.std(0).min() > 0  # fresh noise on every call
+    torch.manual_seed(4)
+    eager = (mc_samples(module.net, x, 4000, precision="fp32") * module.label_scale).double()
+    se = torch.sqrt(means.var(0) / runs + eager.var(0) / eager.shape[0])
+    assert ((means.mean(0) - eager.mean(0)).abs() < 5 * se).all()
+    ratio = vars_.mean(0) * t / (t - 1) / eager.var(0)  # population variance of T is biased by (T-1)/T
+    assert ((ratio > 0.75) & (ratio < 1.33)).all(), ratio
+
+
+def _export_config(tmp_path: Path, *overrides: str):
+    return compose_config(list(overrides), tmp_path / "run", config_name="export")
+
+
+def test_export_config_writes_a_runnable_onnx_model(checkpoint, tmp_path: Path) -> None:
+    out = tmp_path / "car" / "steering.onnx"
+    path = export_checkpoint(_export_config(tmp_path, f"ckpt={checkpoint()}", "samples=7", f"output={out}"))
+    assert path == out and out.is_file()
+    assert not list(out.parent.glob(".*.tmp"))
+    mean, var = runner(out, "onnx")(torch.randn(4, 3, 53, 64))
+    assert mean.shape == var.shape == (4,) and (var > 0).all()
+
+
+@pytest.mark.parametrize(
+    ("arg", "key"),
+    [("format=tflite", "format"), ("samples=0", "samples"), ("ckpt=nope.ckpt", "ckpt nope.ckpt")],
+)
+def test_bad_export_config_names_the_key_and_writes_nothing(
+    checkpoint, tmp_path: Path, arg: str, key: str
+) -> None:
+    out = tmp_path / "m.onnx"
+    cfg = _export_config(tmp_path, f"ckpt={checkpoint()}", arg, f"output={out}")
+    with pytest.raises(ConfigError, match=f"^{key}"):
+        export_checkpoint(cfg)
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_cli_exports_torchscript_and_fails_cleanly(checkpoint, tmp_path: Path) -> None:
+    out = tmp_path / "steering.pt"
+    run = [sys.executable, str(ROOT / "export.py"), f"hydra.run.dir={tmp_path / 'run'}", f"output={out}"]
+    ok = subprocess.run([*run, f"ckpt={checkpoint()}", "format=torchscript"], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    mean, var = runner(out, "torchscript")(torch.randn(2, 3, 53, 64))
+    assert mean.shape == (2,)
+    out.unlink()
+    bad = subprocess.run([*run, f"ckpt={tmp_path / 'nope.ckpt'}"], capture_output=True, text=True)
+    assert bad.returncode == 1 and bad.stderr.startswith("error: ckpt") and not out.exists()

@@ -1,0 +1,110 @@
+"""The fast MC samplers: same masks as the module's own dropout, factored conv2 exact, bf16 within bounds."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+from torch import nn
+
+from bayesdrive.config import ConfigError, validate
+from bayesdrive.dropout import KINDS
+from bayesdrive.models import SteeringNet
+from bayesdrive.sampling import mc_samples, resolve_method
+
+SHAPE = (3, 53, 64)  # the smallest frame the 5-conv stack accepts, to keep the tests quick
+
+
+def make_net(kind: str = "spatial", seed: int = 0) -> SteeringNet:
+    torch.manual_seed(seed)
+    return SteeringNet(input_shape=SHAPE, dropout_kind=kind, keep_prob_conv=0.8, keep_prob_fc=0.6).eval()
+
+
+def frames(n: int) -> torch.Tensor:
+    return torch.randn(n, *SHAPE, generator=torch.Generator().manual_seed(1))
+
+
+def seeded(fn, seed: int = 7) -> torch.Tensor:
+    torch.manual_seed(seed)
+    return fn()
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_layered_forward_equals_the_modules_own_dropout(kind: str) -> None:
+    """Wrapped in a Sequential the net runs through its own modules; from one seed the draws coincide."""
+    net, x = make_net(kind), frames(3)
+    fast = seeded(lambda: mc_samples(net, x, 6, method="batched"))
+    generic = seeded(lambda: mc_samples(nn.Sequential(net), x, 6))
+    assert fast.shape == (6, 3) and fast.dtype == torch.float32
+    torch.testing.assert_close(fast, generic, rtol=1e-5, atol=1e-6)
+    if kind != "none":
+        assert fast.std(0).min() > 0  # the passes differ
+
+
+@pytest.mark.parametrize("kind", ["spatial", "gaussian_spatial", "none"])
+@pytest.mark.parametrize("channels_last", [False, True])
+def test_factored_conv2_equals_batched(kind: str, channels_last: bool) -> None:
+    net, x = make_net(kind), frames(4)
+    ref = seeded(lambda: mc_samples(net, x, 5, chunk=10, method="batched"))
+    fac = seeded(lambda: mc_samples(net, x, 5, chunk=10, method="factored", channels_last=channels_last))
+    torch.testing.assert_close(fac, ref, rtol=1e-4, atol=1e-6)
+
+
+def test_passes_split_when_T_exceeds_chunk() -> None:
+    net, x = make_net(), frames(2)
+    fac = seeded(lambda: mc_samples(net, x, 7, chunk=3, method="factored"))
+    generic = seeded(lambda: mc_samples(nn.Sequential(net), x, 7, chunk=3))
+    assert fac.shape == (7, 2)
+    torch.testing.assert_close(fac, generic, rtol=1e-4, atol=1e-6)
+
+
+def test_bf16_sigma_within_two_percent_of_fp32_with_the_same_masks() -> None:
+    net, x = make_net(), frames(4)
+    ref = seeded(lambda: mc_samples(net, x, 50, method="batched"))
+    low = seeded(lambda: mc_samples(net, x, 50, method="factored", precision="bf16", channels_last=True))
+    assert not torch.equal(low, ref)  # it really ran in bf16
+    rel = (low.std(0) - ref.std(0)).abs() / ref.std(0)
+    assert rel.max() < 0.02
+
+
+def test_cached_weights_follow_parameter_updates() -> None:
+    """Linear weights are cached transposed even in fp32, so an in-place update must reach the sampler."""
+    net, x = make_net(), frames(2)
+    before = seeded(lambda: mc_samples(net, x, 4))
+    with torch.no_grad():
+        net.head[-1].bias.add_(1.0)
+    after = seeded(lambda: mc_samples(net, x, 4))
+    copy = make_net_like(net)
+    fresh = seeded(lambda: mc_samples(copy, x, 4))
+    torch.testing.assert_close(after, before + 1.0)
+    torch.testing.assert_close(after, fresh)
+
+
+def make_net_like(net: SteeringNet) -> SteeringNet:
+    copy = make_net(seed=99)
+    copy.load_state_dict(net.state_dict())
+    return copy
+
+
+def test_method_resolution() -> None:
+    assert resolve_method("auto", make_net("spatial")) == "factored"
+    assert resolve_method("auto", make_net("element")) == "batched"
+    assert resolve_method("auto", nn.Sequential(make_net())) == "generic"
+    with pytest.raises(ValueError, match="mc.method=factored"):
+        resolve_method("factored", make_net("element"))
+    with pytest.raises(ValueError, match="mc.method"):
+        resolve_method("fastest", make_net())
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key"),
+    [
+        ({"mc": {"method": "fastest"}}, "mc.method"),
+        ({"mc": {"method": "factored"}, "dropout": {"kind": "element"}}, "mc.method"),
+    ],
+)
+def test_config_rejects_bad_methods(make_config, overrides: dict, key: str) -> None:
+    cfg = make_config()
+    cfg.merge_with(OmegaConf.create(overrides))
+    with pytest.raises(ConfigError, match=key):
+        validate(cfg)
