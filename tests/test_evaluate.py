@@ -19,7 +19,7 @@ from conftest import compose_config
 @pytest.fixture(scope="module")
 def job(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One tiny trained job with a checkpoint."""
-    folder = tmp_path_factory.mktemp("job")
+    folder = tmp_path_factory.mktemp("sweep") / "0"  # a job folder inside a sweep folder of its own
     cfg = compose_config(["debug=fast", "mc.precision=fp32", "callbacks=model_checkpoint", "seed=4"], folder)
     record = train(cfg)
     assert record["status"] == "completed" and record["checkpoint"]

@@ -59,10 +59,18 @@ class MCConfig:
         for key in ("samples", "val_samples", "chunk"):
             _check(getattr(self, key) >= 1, f"mc.{key}", ">= 1", getattr(self, key))
         _check(self.tau_inv >= 0.0, "mc.tau_inv", ">= 0", self.tau_inv)
-        _check(self.precision in ("auto", "fp32", "bf16", "fp16"), "mc.precision",
-               "one of auto, fp32, bf16, fp16", self.precision)
-        _check(self.method in ("auto", "batched", "factored"), "mc.method", "one of auto, batched, factored",
-               self.method)
+        _check(
+            self.precision in ("auto", "fp32", "bf16", "fp16"),
+            "mc.precision",
+            "one of auto, fp32, bf16, fp16",
+            self.precision,
+        )
+        _check(
+            self.method in ("auto", "batched", "factored"),
+            "mc.method",
+            "one of auto, batched, factored",
+            self.method,
+        )
 
 
 @dataclass
@@ -95,11 +103,19 @@ def validate(cfg: DictConfig) -> None:
     for key in ("dropout", "mc"):
         OmegaConf.to_object(cfg[key])
     _check(cfg.seed >= 0, "seed", ">= 0", cfg.seed)
-    _check(cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
-           "mc.method", "auto or batched with per-element dropout (factored needs spatial)", cfg.mc.method)
+    _check(
+        cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
+        "mc.method",
+        "auto or batched with per-element dropout (factored needs spatial)",
+        cfg.mc.method,
+    )
     wandb_mode = OmegaConf.select(cfg, "logger.wandb.mode")
-    _check(wandb_mode in (None, "online", "offline", "disabled"), "logger.wandb.mode",
-           "online, offline, disabled or null (null: WANDB_MODE, else online with an API key)", wandb_mode)
+    _check(
+        wandb_mode in (None, "online", "offline", "disabled"),
+        "logger.wandb.mode",
+        "online, offline, disabled or null (null: WANDB_MODE, else online with an API key)",
+        wandb_mode,
+    )
 
 
 register()

@@ -18,8 +18,11 @@ SCHEMA_KEYS = ("status", "seed", "config_hash", "version")
 
 
 def config_hash(cfg: DictConfig) -> str:
-    """Hash of the resolved config without seed and paths: all seeds of one setting share it."""
-    container = OmegaConf.to_container(cfg, resolve=True)
+    """Hash of the config without seed and paths: all seeds of one setting share it.
+
+    Interpolations are hashed as written (`${seed}`), so keys that follow the seed do not split a setting.
+    """
+    container = OmegaConf.to_container(cfg, resolve=False)
     assert isinstance(container, dict)
     for key in ("seed", "paths", "trial", "ckpt_path"):
         container.pop(key, None)

@@ -84,8 +84,13 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
 def _failure_record(cfg: DictConfig, err: BaseException, started: float) -> dict[str, Any]:
     message = " ".join(f"{type(err).__name__}: {err}".split())[:1000]
-    return job_record(cfg, failure_status(err), dropout=OmegaConf.select(cfg, "dropout.kind"), error=message,
-                      runtime_s=round(time.time() - started, 2))
+    return job_record(
+        cfg,
+        failure_status(err),
+        dropout=OmegaConf.select(cfg, "dropout.kind"),
+        error=message,
+        runtime_s=round(time.time() - started, 2),
+    )
 
 
 def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:

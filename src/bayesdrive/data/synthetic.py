@@ -188,8 +188,10 @@ class SyntheticSource:
         base = Camera()
         focal_rows = (self.width / 2) / np.tan(np.radians(base.hfov_deg) / 2) / self.height
         pitch = np.radians(rng.normal(0.0, float(jitter.get("pitch_deg", 0.0))))  # + = nose down
-        return Camera(height_m=base.height_m + rng.normal(0.0, float(jitter.get("height_m", 0.0))),
-                      horizon=base.horizon - float(np.tan(pitch)) * focal_rows)
+        return Camera(
+            height_m=base.height_m + rng.normal(0.0, float(jitter.get("height_m", 0.0))),
+            horizon=base.horizon - float(np.tan(pitch)) * focal_rows,
+        )
 
     def render(self) -> dict[str, np.ndarray]:
         counts = (self.train_drives, self.val_drives, self.test_drives)
@@ -218,4 +220,5 @@ class SyntheticSource:
                 for key, value in cond.tags().items():
                     tags[key][i] = value
         return {"frames": frames, "labels": labels, "split": split, "drive": drive, "time_s": time_s} | {
-            f"tag_{k}": v for k, v in tags.items()}
+            f"tag_{k}": v for k, v in tags.items()
+        }

@@ -21,7 +21,9 @@ class PredictionGatherer(Metric):
         for name in ("index", "target", "mean", "var"):
             self.add_state(name, default=[], dist_reduce_fx="cat")
 
-    def update(self, index: torch.Tensor, target: torch.Tensor, mean: torch.Tensor, var: torch.Tensor) -> None:
+    def update(
+        self, index: torch.Tensor, target: torch.Tensor, mean: torch.Tensor, var: torch.Tensor
+    ) -> None:
         self.index.append(index.detach().long().flatten())
         self.target.append(target.detach().double().flatten())
         self.mean.append(mean.detach().double().flatten())

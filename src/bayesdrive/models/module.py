@@ -42,9 +42,17 @@ class SteeringModule(pl.LightningModule):
         self.save_hyperparameters(logger=False, ignore=["net", "optimizer", "scheduler"])
         self.net = net
         self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
-        self.mc = {"samples": 50, "val_samples": 10, "chunk": 512, "tau_inv": 0.0, "fit_tau": False,
-                   "precision": "fp32", "channels_last": False, "method": "auto",
-                   "compile": False} | dict(mc or {})
+        self.mc = {
+            "samples": 50,
+            "val_samples": 10,
+            "chunk": 512,
+            "tau_inv": 0.0,
+            "fit_tau": False,
+            "precision": "fp32",
+            "channels_last": False,
+            "method": "auto",
+            "compile": False,
+        } | dict(mc or {})
         self.seed = seed
         self.dropout_warmup_epochs = float(dropout_warmup_epochs)
         self.tau_inv = float(self.mc["tau_inv"])
@@ -78,9 +86,16 @@ class SteeringModule(pl.LightningModule):
 
     def predictive(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Predictive mean and epistemic (population) variance over T MC-dropout samples."""
-        s = mc_samples(self.net, x, self.samples, chunk=int(self.mc["chunk"]),
-                       precision=str(self.mc["precision"]), channels_last=bool(self.mc["channels_last"]),
-                       method=str(self.mc["method"]), compile=bool(self.mc["compile"]))
+        s = mc_samples(
+            self.net,
+            x,
+            self.samples,
+            chunk=int(self.mc["chunk"]),
+            precision=str(self.mc["precision"]),
+            channels_last=bool(self.mc["channels_last"]),
+            method=str(self.mc["method"]),
+            compile=bool(self.mc["compile"]),
+        )
         s = s * self.label_scale
         return s.mean(0), s.var(0, unbiased=False)
 
@@ -92,7 +107,7 @@ class SteeringModule(pl.LightningModule):
         self._reseed("train")
 
     def on_train_batch_start(self, batch: Batch, batch_idx: int) -> None:
-        """Dropout curriculum: no noise for the first half of the warm-up, then a linear ramp to the full rate.
+        """Dropout curriculum: no noise for the first half of the warm-up, then a linear ramp to full rate.
 
         With keep probability 0.5 on every FC layer the network otherwise settles on a constant output (the
         noise it would carry costs more than the signal it could fit) before it has learned any features.
@@ -168,8 +183,10 @@ class SteeringModule(pl.LightningModule):
         # Every rank computed these from the same gathered split: the DDP mean is the value itself.
         sync = self.trainer.world_size > 1
         self.log(f"{stage}/loss", loss, sync_dist=sync)
-        self.log_dict({f"{stage}/{k}": float(v) for k, v in metrics.items() if v is not None and k != "n"},
-                      sync_dist=sync)
+        self.log_dict(
+            {f"{stage}/{k}": float(v) for k, v in metrics.items() if v is not None and k != "n"},
+            sync_dist=sync,
+        )
         if self.trainer.sanity_checking:
             return
         if fitting:
@@ -188,11 +205,17 @@ class SteeringModule(pl.LightningModule):
         if self.scheduler_factory is None:
             return optimizer
         scheduler = self.scheduler_factory(optimizer=optimizer)
-        return {"optimizer": optimizer,
-                "lr_scheduler": {"scheduler": scheduler, "monitor": "val/loss", "interval": "epoch"}}
+        return {
+            "optimizer": optimizer,
+            "lr_scheduler": {"scheduler": scheduler, "monitor": "val/loss", "interval": "epoch"},
+        }
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        checkpoint["bayesdrive"] = {"history": self.history, "tau_inv": self.tau_inv, "config": self.run_config}
+        checkpoint["bayesdrive"] = {
+            "history": self.history,
+            "tau_inv": self.tau_inv,
+            "config": self.run_config,
+        }
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         state = checkpoint.get("bayesdrive", {})
