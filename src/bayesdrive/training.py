@@ -21,7 +21,7 @@ from bayesdrive.distributed import is_rank_zero
 from bayesdrive.metrics import convergence_summary
 from bayesdrive.models import SteeringModule
 from bayesdrive.records import atomic_write_json, job_record
-from bayesdrive.report import print_summary
+from bayesdrive.summary import print_summary
 from bayesdrive.tracking import finish_runs
 
 log = logging.getLogger(__name__)
@@ -133,7 +133,7 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
         checkpoint=ckpt,
     )
     if status == "diverged":
-        record["error"] = f"non-finite training loss in epoch {trainer.current_epoch + 1}; training stopped"
+        record["error"] = f"non-finite training loss in epoch {model.diverged_epoch}; training stopped"
     if trainer.is_global_zero:
         record |= data_sections(datamodule, results, output_dir, trainer.loggers)
         _save_predictions(output_dir, results)

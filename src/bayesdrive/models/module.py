@@ -65,6 +65,7 @@ class SteeringModule(pl.LightningModule):
         self.history: dict[str, list[float]] = {"train_loss": [], "val_loss": []}
         self.results: dict[str, dict[str, Any]] = {}
         self.diverged = False
+        self.diverged_epoch: int | None = None  # 1-based epoch whose loss turned non-finite
         self.run_config: dict[str, Any] | None = None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -125,6 +126,7 @@ class SteeringModule(pl.LightningModule):
         # All DDP ranks decide together: one rank skipping backward alone would hang the others' all-reduce.
         if not self.trainer.strategy.reduce_boolean_decision(bool(torch.isfinite(loss)), all=True):
             self.diverged = True
+            self.diverged_epoch = self.current_epoch + 1
             self.trainer.should_stop = True
             return None
         mse = loss.detach() * self.label_scale**2  # logged in (1/m)^2, like the validation loss
