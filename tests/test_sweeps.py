@@ -78,6 +78,7 @@ def test_a_diverging_job_stops_with_status_diverged(make_config, tmp_path: Path)
     record = train(make_config("model.optimizer.lr=1e6", "data.batch_size=4", "trainer.max_epochs=3"))
     assert record["status"] == "diverged" and "non-finite training loss" in record["error"]
     assert record["convergence"]["epochs"] < 3 and record["test"] == {}
+    assert "in epoch 1;" in record["error"]  # lr 1e6 blows up within the first steps
     assert json.loads((tmp_path / "metrics.json").read_text())["status"] == "diverged"
 
 
