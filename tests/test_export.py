@@ -74,7 +74,7 @@ def test_export_matches_the_eager_sampler_in_distribution(
     checkpoint, tmp_path: Path, fmt: str, kind: str
 ) -> None:
     module = load_module(checkpoint(f"dropout={kind}"))
-    t, runs = 10, 100
+    t, runs = 10, 300
     run = runner(export(predictor(module, samples=t), tmp_path / f"m.{fmt}", fmt), fmt)
     x = torch.randn(3, 3, 53, 64, generator=torch.Generator().manual_seed(3))
     out = [run(x) for _ in range(runs)]
@@ -86,7 +86,11 @@ def test_export_matches_the_eager_sampler_in_distribution(
     se = torch.sqrt(means.var(0) / runs + eager.var(0) / eager.shape[0])
     assert ((means.mean(0) - eager.mean(0)).abs() < 5 * se).all()
     ratio = vars_.mean(0) * t / (t - 1) / eager.var(0)  # population variance of T is biased by (T-1)/T
-    assert ((ratio > 0.75) & (ratio < 1.33)).all(), ratio
+    # The MC outputs are heavy-tailed: a variance estimate's relative error is sqrt((kurtosis - 1) / n).
+    centred = eager - eager.mean(0)
+    kurtosis = centred.pow(4).mean(0) / centred.pow(2).mean(0).pow(2)
+    rel_se = torch.sqrt((kurtosis - 1) / (runs * (t - 1)) + (kurtosis - 1) / eager.shape[0])
+    assert ((ratio - 1).abs() < 4 * rel_se).all(), (ratio, rel_se)
 
 
 def _export_config(tmp_path: Path, *overrides: str):
