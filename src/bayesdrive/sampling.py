@@ -29,6 +29,7 @@ from scipy.optimize import minimize_scalar
 from torch import nn
 
 from bayesdrive.dropout import StochasticDropout, mc_dropout
+from bayesdrive.metrics.uncertainty import gaussian_nll
 
 METHODS = ("auto", "batched", "factored")
 
@@ -357,10 +358,6 @@ def moments(samples: torch.Tensor, tau_inv: float = 0.0) -> Predictive:
     mean = samples.mean(dim=0)
     var = samples.var(dim=0, unbiased=False) + tau_inv
     return Predictive(mean=mean, var=var, samples=samples)
-
-
-def gaussian_nll(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> float:
-    return float(np.mean(0.5 * (np.log(2 * math.pi * var) + (target - mean) ** 2 / var)))
 
 
 def fit_tau_inv(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> float:

@@ -31,6 +31,11 @@ VARIANCE_METRICS = (
 )
 
 
+def gaussian_nll(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> float:
+    """Mean Gaussian negative log-likelihood: 0.5 log(2 pi Var) + (y - mu)^2 / (2 Var)."""
+    return float(np.mean(0.5 * (np.log(2 * math.pi * var) + (target - mean) ** 2 / var)))
+
+
 def calibration_curve(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Expected levels p_j = (j - 1/2)/20 and the observed fraction with F(y) <= p_j (Kuleshov 2018)."""
     expected = (np.arange(CALIBRATION_LEVELS) + 0.5) / CALIBRATION_LEVELS
@@ -108,7 +113,7 @@ def uncertainty_metrics(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -
         "mue_median": float(np.median(ratio)),
         "z_abs": float(np.mean(np.abs(z))),
         "z_sq": float(np.mean(z**2)),
-        "nll": float(np.mean(0.5 * (np.log(2 * math.pi * var) + z**2))),
+        "nll": gaussian_nll(target, mean, var),
         "calibration_error": calibration_error(target, mean, var),
         "coverage_68": interval_coverage(target, mean, var, 0.68),
         "coverage_95": interval_coverage(target, mean, var, 0.95),
