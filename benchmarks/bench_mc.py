@@ -26,7 +26,7 @@ from torch import nn
 
 from bayesdrive.data import SyntheticSource
 from bayesdrive.models import SteeringNet
-from bayesdrive.sampling import Layer, mc_samples, naive_samples, parse_layers
+from bayesdrive.sampling import Layer, factored_applies, mc_samples, naive_samples, parse_layers
 
 
 @dataclass(frozen=True)
@@ -87,30 +87,42 @@ def variant_flops(v: Variant, layers: list[Layer], hw: tuple[int, int], samples:
 
 
 # ---- timing --------------------------------------------------------------------------------------------
-def timed(fn: Callable[[], object], device: torch.device, repeats: int, warmup: bool = True) -> float:
-    """Median seconds of `fn` over `repeats` runs after one warm-up (CUDA events on a GPU)."""
-    if warmup:
+def seconds(fn: Callable[[], object], device: torch.device) -> float:
+    """Wall seconds of one call (CUDA events on a GPU)."""
+    if device.type != "cuda":
+        t0 = time.perf_counter()
         fn()
-    times = []
-    for _ in range(repeats):
-        if device.type == "cuda":
-            start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
-            start.record()
-            fn()
-            end.record()
-            torch.cuda.synchronize()
-            times.append(start.elapsed_time(end) / 1e3)
-        else:
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        return time.perf_counter() - t0
+    start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+    start.record()
+    fn()
+    end.record()
+    torch.cuda.synchronize()
+    return start.elapsed_time(end) / 1e3
 
 
-def matmul_peak(device: torch.device, dtype: torch.dtype, repeats: int, n: int = 2048) -> float:
-    """Achieved GFLOP/s of an n x n matmul: the machine's practical dense peak for `dtype`."""
+def interleaved(
+    fns: dict[str, Callable[[], object]], device: torch.device, rounds: int, warmup: bool = True
+) -> tuple[dict[str, list[float]], dict[str, float]]:
+    """Per-round seconds of every fn, and each fn's warm-up seconds.
+
+    The fns run in turn, one call each per round, in an order that rotates from round to round: on a
+    shared VM the machine's speed drifts (2x within minutes on this project's), and interleaving makes
+    the drift slow every variant alike, so per-round ratios stay meaningful.
+    """
+    names = list(fns)
+    warm = {n: seconds(fns[n], device) if warmup else 0.0 for n in names}
+    times: dict[str, list[float]] = {n: [] for n in names}
+    for r in range(rounds):
+        for n in names[r % len(names) :] + names[: r % len(names)]:
+            times[n].append(seconds(fns[n], device))
+    return times, warm
+
+
+def matmul(device: torch.device, dtype: torch.dtype, n: int = 2048) -> tuple[Callable[[], object], float]:
+    """An n x n matmul and its FLOPs: the machine's practical dense peak for `dtype`."""
     a, b = torch.randn(n, n, device=device, dtype=dtype), torch.randn(n, n, device=device, dtype=dtype)
-    return 2.0 * n**3 / timed(lambda: a @ b, device, repeats) / 1e9
+    return (lambda: a @ b), 2.0 * n**3
 
 
 # ---- accuracy ------------------------------------------------------------------------------------------
@@ -140,37 +152,34 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
-def load_net(ckpt: str | None, seed: int) -> nn.Module:
+def load_net(ckpt: str | None, seed: int, dropout: str) -> nn.Module:
     if ckpt:
         from bayesdrive.checkpoints import load_module
 
         return load_module(ckpt).net.eval()
     torch.manual_seed(seed)
-    return SteeringNet().eval()
+    return SteeringNet(dropout_kind=dropout).eval()
 
 
 def run(args: argparse.Namespace) -> None:
     device = torch.device(args.device)
-    net = load_net(args.ckpt, args.seed).to(device)
+    net = load_net(args.ckpt, args.seed, args.dropout).to(device)
     layout = parse_layers(net)
     assert layout is not None, "benchmark expects a SteeringNet"
     layers = layout[0] + layout[1]
     hw = tuple(net.input_shape[1:])
     low = "bf16" if device.type == "cpu" or torch.cuda.is_bf16_supported() else "fp16"
-    peaks = {"fp32": matmul_peak(device, torch.float32, args.repeats)}
-    peaks[low] = matmul_peak(
-        device, getattr(torch, {"bf16": "bfloat16", "fp16": "float16"}[low]), args.repeats
-    )
+    peaks = {"fp32": matmul(device, torch.float32), low: matmul(device, _DTYPES[low])}
     model = torch.cuda.get_device_name(device) if device.type == "cuda" else cpu_name()
     print(
         f"machine: {model}; torch {torch.__version__}; threads {torch.get_num_threads()}; "
         f"loadavg at start {os.getloadavg()}"
     )
-    print(f"matmul peak (2048^2): fp32 {peaks['fp32']:.0f} GFLOP/s, {low} {peaks[low]:.0f} GFLOP/s")
     print(
         f"network: {type(net).__name__} {tuple(net.input_shape)}, dropout "
         f"{type(layers[0].noise).__name__ if layers[0].noise else 'none'}; chunk {args.chunk}; "
-        f"median of {args.repeats}\n"
+        f"{args.repeats} interleaved rounds per cell (median); the 2048^2 matmul peak is timed in the same "
+        "rounds\n"
     )
     header = (
         f"{'variant':28s} {'T':>4s} {'batch':>5s} {'frames/s':>9s} {'x naive':>8s} {'GFLOP/s':>8s} "
@@ -181,51 +190,76 @@ def run(args: argparse.Namespace) -> None:
     results = []
     for samples in args.samples:
         for batch in args.batch:
-            x = frames(batch, device)
-            torch.manual_seed(
-                args.seed + 1
-            )  # one fp32 reference per (T, batch): every variant draws its masks
-            ref = mc_samples(net, x, samples, chunk=args.chunk, precision="fp32", method="batched")
-            large = batch * samples > 1000  # long calls: fewer repeats, no warm-up (except to compile)
-            reps = args.large_repeats if large else args.repeats
-            naive_fps = None
-            for v in variants(low, args.compile):
-                if v.method == "naive":
-                    fn = lambda x=x, samples=samples: naive_samples(net, x, samples)  # noqa: E731
-                else:
-                    kw = dict(
-                        chunk=args.chunk,
-                        precision=v.precision,
-                        channels_last=v.channels_last,
-                        method=v.method,
-                        compile=v.compile,
-                    )
-                    fn = lambda kw=kw, x=x, samples=samples: mc_samples(net, x, samples, **kw)  # noqa: E731
-                t0 = time.perf_counter()
-                seconds = timed(fn, device, reps, warmup=v.compile or not large)
-                build = time.perf_counter() - t0 - seconds * (reps + 1)
-                fps = batch / seconds
-                naive_fps = fps if v.method == "naive" else naive_fps
-                gflops = variant_flops(v, layers, hw, samples) * fps / 1e9
-                is_ref = v == Variant("batched fp32", "batched")
-                mean_rel = sigma_rel = 0.0 if is_ref else float("nan")
-                if v.method != "naive" and not (
-                    v.method == "batched" and v.precision == "fp32" and not v.channels_last
-                ):
-                    torch.manual_seed(args.seed + 1)
-                    out = fn()
-                    mean_rel, sigma_rel = deviation(ref, out)
-                acc = "-" if mean_rel != mean_rel else f"{mean_rel:9.2e} {sigma_rel:9.2e}"
-                acc = "reference" if is_ref else acc
-                note = f"  (first call incl. compile {build:.0f} s)" if v.compile else ""
-                print(
-                    f"{v.name:28s} {samples:4d} {batch:5d} {fps:9.2f} {fps / naive_fps:8.1f} {gflops:8.1f} "
-                    f"{100 * gflops / peaks[v.precision]:6.1f}% {acc}{note}",
-                    flush=True,
-                )
-                results.append((v, samples, batch, fps, fps / naive_fps, sigma_rel))
+            results += cell(args, net, layers, hw, peaks, low, samples, batch, device)
     print(f"\nloadavg at end {os.getloadavg()}")
     summary(results)
+
+
+_DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
+
+
+def cell(
+    args: argparse.Namespace,
+    net: nn.Module,
+    layers: list[Layer],
+    hw: tuple[int, int],
+    peaks: dict,
+    low: str,
+    samples: int,
+    batch: int,
+    device: torch.device,
+) -> list[tuple]:
+    """One (T, batch) cell: every variant and both matmul peaks timed in interleaved rounds."""
+    x = frames(batch, device)
+    torch.manual_seed(args.seed + 1)  # one fp32 reference per cell: every variant re-seeds for its masks
+    ref = mc_samples(net, x, samples, chunk=args.chunk, precision="fp32", method="batched")
+    large = batch * samples > 1000  # long calls: fewer rounds, no warm-up (except to compile)
+    fns: dict[str, Callable[[], object]] = {f"peak {k}": fn for k, (fn, _) in peaks.items()}
+    chosen = [v for v in variants(low, args.compile) if v.method != "factored" or factored_applies(layers)]
+    for v in chosen:
+        if v.method == "naive":
+            fns[v.name] = lambda: naive_samples(net, x, samples)
+        else:
+            kw = dict(
+                chunk=args.chunk,
+                precision=v.precision,
+                channels_last=v.channels_last,
+                method=v.method,
+                compile=v.compile,
+            )
+            fns[v.name] = lambda kw=kw: mc_samples(net, x, samples, **kw)
+    if large:  # compile variants still need their build outside the timed rounds
+        for v in chosen:
+            if v.compile:
+                fns[v.name]()
+    times, warm = interleaved(fns, device, args.large_repeats if large else args.repeats, not large)
+    peak_rate = {k: [flops / t for t in times[f"peak {k}"]] for k, (_, flops) in peaks.items()}
+    naive = times[chosen[0].name]
+    rows = []
+    for v in chosen:
+        t = times[v.name]
+        fps = batch / statistics.median(t)
+        speedup = statistics.median(tn / tv for tn, tv in zip(naive, t, strict=True))
+        rate = [variant_flops(v, layers, hw, samples) * batch / tv for tv in t]
+        gflops = statistics.median(rate) / 1e9
+        peak_frac = statistics.median(r / p for r, p in zip(rate, peak_rate[v.precision], strict=True))
+        is_ref = v == Variant("batched fp32", "batched")
+        acc = "reference" if is_ref else "-"
+        sigma_rel = 0.0 if is_ref else float("nan")
+        if v.method != "naive" and not is_ref:
+            torch.manual_seed(args.seed + 1)
+            mean_rel, sigma_rel = deviation(ref, fns[v.name]())
+            acc = f"{mean_rel:9.2e} {sigma_rel:9.2e}"
+        note = f"  (first call incl. compile {warm[v.name]:.0f} s)" if v.compile and not large else ""
+        print(
+            f"{v.name:28s} {samples:4d} {batch:5d} {fps:9.2f} {speedup:8.1f} {gflops:8.1f} "
+            f"{100 * peak_frac:6.1f}% {acc}{note}",
+            flush=True,
+        )
+        rows.append((v, samples, batch, fps, speedup, sigma_rel))
+    peak_text = ", ".join(f"{k} {statistics.median(r) / 1e9:.0f}" for k, r in peak_rate.items())
+    print(f"{'':28s} matmul peak in these rounds (GFLOP/s): {peak_text}")
+    return rows
 
 
 def summary(results: list) -> None:
@@ -247,11 +281,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     p.add_argument("--samples", type=int, nargs="+", default=[10, 50, 100])
     p.add_argument("--batch", type=int, nargs="+", default=[1, 64])
-    p.add_argument("--repeats", type=int, default=5, help="timed runs per cell (median)")
-    p.add_argument("--large-repeats", type=int, default=1, help="timed runs where batch * T > 1000")
+    p.add_argument("--repeats", type=int, default=5, help="interleaved timing rounds per cell (median)")
+    p.add_argument("--large-repeats", type=int, default=1, help="rounds where batch * T > 1000")
     p.add_argument("--chunk", type=int, default=512)
     p.add_argument("--compile", action="store_true", help="add torch.compile variants")
     p.add_argument("--ckpt", default=None, help="a trained checkpoint (default: a freshly initialised net)")
+    p.add_argument("--dropout", default="spatial", help="dropout kind of the freshly initialised net")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     run(args)

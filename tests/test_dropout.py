@@ -6,6 +6,7 @@ from bayesdrive.dropout import (
     GaussianDropout,
     SpatialBernoulliDropout,
     SpatialGaussianDropout,
+    bernoulli_mask,
     make_dropout,
     mc_dropout,
 )
@@ -24,6 +25,32 @@ def test_element_keep_rate_and_mean(keep: float) -> None:
     assert kept == pytest.approx(keep, abs=0.005)
     assert out.mean().item() == pytest.approx(1.0, abs=0.01)
     assert torch.allclose(out[out > 0], torch.tensor(1 / keep))
+
+
+@pytest.mark.parametrize("keep", [0.1, 0.5, 0.9, 0.999])
+def test_bernoulli_mask_rate_and_independent_halves_of_each_draw(keep: float) -> None:
+    n = 400_001  # odd: the last 64-bit draw is half used
+    mask = bernoulli_mask(torch.Size((n,)), keep, torch.empty(0, dtype=torch.float64))  # the 32-bit path
+    kept = mask > 0
+    se = (keep * (1 - keep) / n) ** 0.5
+    assert abs(kept.double().mean().item() - keep) < 5 * se
+    assert torch.all(mask[kept] == 1 / keep)
+    # elements 2i and 2i+1 come from one 64-bit draw: both kept must be as likely as for independent draws
+    pairs = kept[: n - 1].view(-1, 2).all(dim=1).double()
+    pair_se = (keep**2 * (1 - keep**2) / pairs.numel()) ** 0.5
+    assert abs(pairs.mean().item() - keep**2) < 5 * pair_se
+
+
+@pytest.mark.parametrize("shape", [(7, 9), (70, 90)])  # below and above SMALL_MASK elements
+def test_bernoulli_mask_keeps_everything_at_keep_one_and_follows_the_seed(shape: tuple[int, int]) -> None:
+    size = torch.Size(shape)
+    assert torch.equal(bernoulli_mask(size, 1.0, torch.empty(0)), torch.ones(shape))
+    draws = []
+    for _ in range(2):
+        torch.manual_seed(5)
+        draws.append(bernoulli_mask(size, 0.5, torch.empty(0)))
+    assert torch.equal(*draws)
+    assert 0 < (draws[0] > 0).sum() < size.numel()
 
 
 def test_spatial_masks_are_constant_over_hw_and_vary_over_channels() -> None:

@@ -1,9 +1,11 @@
 """A self-contained MC-dropout predictor for the car: frames in, (mean, variance) out, T passes inside.
 
-The exported graph repeats each frame T times and draws its dropout noise with `rand_like`/`randn_like`
+The exported graph runs conv1 once per frame and draws its dropout noise with `rand_like`/`randn_like`
 (ONNX RandomUniformLike/RandomNormalLike), because in-place `bernoulli_` on a fresh tensor, as the
 training modules draw it, has no ONNX form. The noise has the same distribution as the training
-modules' (Bernoulli keep mask scaled by 1/p, or N(1, (1-p)/p)), per element or per feature map.
+modules' (Bernoulli keep mask scaled by 1/p, or N(1, (1-p)/p)), per element or per feature map. Where
+conv1's noise is per channel, conv2 is factored as in the eager sampler: one grouped convolution per
+frame gives the per-input-channel partials, and each pass's conv2 is their mask-weighted sum (a MatMul).
 """
 
 from __future__ import annotations
@@ -13,13 +15,14 @@ import os
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 from omegaconf import DictConfig
 from torch import nn
 
 from bayesdrive.checkpoints import load_module
 from bayesdrive.config import ConfigError
 from bayesdrive.dropout import GaussianDropout, StochasticDropout
-from bayesdrive.sampling import parse_layers
+from bayesdrive.sampling import factored_applies, parse_layers
 
 FORMATS = ("onnx", "torchscript")
 SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}
@@ -59,28 +62,56 @@ class MCPredictor(nn.Module):
         self.keep = [c[2] for c in codes]
         self.relu = [True] * (len(codes) - 1) + [False]
         self.samples = int(samples)
+        self.factored = factored_applies(convs)
+        conv2 = convs[1].op if len(convs) > 1 else convs[0].op
+        per_channel = conv2.weight.detach().transpose(0, 1).reshape(-1, 1, *conv2.kernel_size)
+        self.register_buffer("partials_weight", per_channel.clone())
+        self.register_buffer("conv2_bias", _bias(conv2))
+        self.conv2_geometry = (list(conv2.stride), list(conv2.padding), list(conv2.dilation))
         self.label_scale = float(label_scale)
         self.tau_inv = float(tau_inv)
         self.eval()
 
-    def _noise(self, a: torch.Tensor, i: int) -> torch.Tensor:
+    def _multiplier(self, ref: torch.Tensor, i: int) -> torch.Tensor:
+        """Layer i's noise, shaped like `ref` (ones where the layer has none)."""
         kind, keep = self.kinds[i], self.keep[i]
         if kind == 0:
-            return a
-        ref = a[:, :, :1, :1] if self.per_channel[i] else a
+            return torch.ones_like(ref)
         if kind == 1:
-            return a * ((torch.rand_like(ref) < keep).to(a.dtype) / keep)
-        return a * (torch.randn_like(ref) * ((1.0 - keep) / keep) ** 0.5 + 1.0)
+            return (torch.rand_like(ref) < keep).to(ref.dtype) / keep
+        return torch.randn_like(ref) * ((1.0 - keep) / keep) ** 0.5 + 1.0
+
+    def _noise(self, a: torch.Tensor, i: int) -> torch.Tensor:
+        if self.kinds[i] == 0:
+            return a
+        return a * self._multiplier(a[:, :, :1, :1] if self.per_channel[i] else a, i)
+
+    def _copies(self, a: torch.Tensor) -> torch.Tensor:
+        """T copies of each frame, frame-major."""
+        c, h, w = a.shape[1], a.shape[2], a.shape[3]
+        return a.unsqueeze(1).expand(-1, self.samples, -1, -1, -1).reshape(-1, c, h, w)
+
+    def _factored_conv2(self, h: torch.Tensor) -> torch.Tensor:
+        """conv2 of every pass's masked conv1 output, before its ReLU, from per-channel partials of h."""
+        frames, channels = h.shape[0], h.shape[1]
+        stride, padding, dilation = self.conv2_geometry
+        partials = F.conv2d(h, self.partials_weight, None, stride, padding, dilation, channels)
+        out_h, out_w = partials.shape[2], partials.shape[3]
+        masks = self._multiplier(self._copies(h[:, :, :1, :1]), 0).reshape(frames, self.samples, channels)
+        z = torch.matmul(masks, partials.reshape(frames, channels, -1))
+        return z.reshape(frames * self.samples, -1, out_h, out_w) + self.conv2_bias.view(1, -1, 1, 1)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         i = 0
         a = x
         for conv in self.convs:
-            a = torch.relu(conv(a))
-            if i == 0:  # conv1 is deterministic: run it once, then make T copies of each frame
-                c, h, w = a.shape[1], a.shape[2], a.shape[3]
-                a = a.unsqueeze(1).expand(-1, self.samples, -1, -1, -1).reshape(-1, c, h, w)
-            a = self._noise(a, i)
+            if i == 0:  # conv1 is deterministic: once per frame
+                a = torch.relu(conv(a))
+                a = self._factored_conv2(a) if self.factored else self._noise(self._copies(a), 0)
+            elif i == 1 and self.factored:  # conv2 already ran
+                a = self._noise(torch.relu(a), 1)
+            else:
+                a = self._noise(torch.relu(conv(a)), i)
             i += 1
         a = a.flatten(1)
         for fc in self.fcs:
@@ -93,6 +124,12 @@ class MCPredictor(nn.Module):
         mean = s.mean(dim=1)
         var = (s - mean.unsqueeze(1)).pow(2).mean(dim=1) + self.tau_inv
         return mean, var
+
+
+def _bias(conv: nn.Conv2d) -> torch.Tensor:
+    if conv.bias is None:
+        return torch.zeros(conv.out_channels)
+    return conv.bias.detach().clone()
 
 
 def predictor(module: nn.Module, samples: int | None = None) -> MCPredictor:

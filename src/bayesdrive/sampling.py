@@ -192,7 +192,15 @@ def draw_masks(layers: list[Layer], rows: int, hw: tuple[int, int], device: torc
 def _activate(z: torch.Tensor, relu: bool, mask: torch.Tensor | None) -> torch.Tensor:
     if relu:
         z = z.relu_()
-    return z if mask is None else z.mul_(mask)
+    if mask is None:
+        return z
+    rows, channels = z.shape[:2]
+    if z.dim() == 4 and mask.shape[2:] == (1, 1) and z.is_contiguous(memory_format=torch.channels_last):
+        # a per-channel mask over an NHWC map: as a (rows, pixels, C) product it is vectorised along C
+        # (the 4-D broadcast was 1.6x slower in bf16 on this CPU)
+        z.permute(0, 2, 3, 1).view(rows, -1, channels).mul_(mask.view(rows, 1, channels))
+        return z
+    return z.mul_(mask)
 
 
 def _factored_conv2(
@@ -203,25 +211,32 @@ def _factored_conv2(
     m: torch.Tensor,
     channels_last: bool,
 ) -> torch.Tensor:
-    """conv2(m * h) for each row of masks m (frames * copies, Cin), from per-input-channel partials of h."""
-    frames, cin, height, width = h.shape
-    copies = m.shape[0] // frames
-    out_h, out_w = _conv_hw(op, (height, width))
-    kk = op.kernel_size[0] * op.kernel_size[1]
-    cols = F.unfold(h, op.kernel_size, op.dilation, op.padding, op.stride).view(
-        frames, cin, kk, out_h * out_w
-    )
-    weight = weight.reshape(op.out_channels, cin, kk)
-    if channels_last:  # partials (F, Cin, L, O): each pass's sum comes out NHWC
-        partials = torch.matmul(cols.transpose(2, 3), weight.permute(1, 2, 0))
-    else:  # partials (F, Cin, O, L): NCHW
-        partials = torch.matmul(weight.permute(1, 0, 2), cols)
-    z = torch.matmul(m.view(frames, copies, cin), partials.reshape(frames, cin, -1))  # (F, copies, L*O)
+    """conv2(m * h) + b for each row of masks m (frames * copies, Cin), from per-input-channel partials of h.
+
+    The partials are one grouped convolution (group c: input channel c through all of conv2's filters),
+    copied into a (Cin + 1) stack whose last slice is the bias; a ones column on m then adds the bias
+    inside the mixing GEMM's own accumulation instead of in a pass over its large output.
+    """
+    frames, cin = h.shape[:2]
+    copies, cout = m.shape[0] // frames, op.out_channels
+    per_channel = weight.transpose(0, 1).reshape(cin * cout, 1, *op.kernel_size)
+    partials = F.conv2d(h, per_channel, None, op.stride, op.padding, op.dilation, groups=cin)
+    out_h, out_w = partials.shape[2:]
+    pixels = out_h * out_w
+    if channels_last:  # stack (F, Cin + 1, L, O): each pass's sum comes out NHWC
+        stack = h.new_empty(frames, cin + 1, pixels, cout)
+        nhwc = partials.permute(0, 2, 3, 1).reshape(frames, pixels, cin, cout)
+        stack[:, :cin].copy_(nhwc.transpose(1, 2))
+        stack[:, cin] = 0.0 if bias is None else bias.view(1, 1, cout)
+    else:  # stack (F, Cin + 1, O, L): NCHW
+        stack = h.new_empty(frames, cin + 1, cout, pixels)
+        stack[:, :cin].copy_(partials.reshape(frames, cin, cout, pixels))
+        stack[:, cin] = 0.0 if bias is None else bias.view(1, cout, 1)
+    m = torch.cat([m, m.new_ones(m.shape[0], 1)], dim=1).view(frames, copies, cin + 1)
+    z = torch.matmul(m, stack.view(frames, cin + 1, -1))  # (F, copies, L * O)
     if channels_last:
-        z = z.view(frames * copies, out_h, out_w, op.out_channels).permute(0, 3, 1, 2)
-    else:
-        z = z.view(frames * copies, op.out_channels, out_h, out_w)
-    return z if bias is None else z.add_(bias.view(1, -1, 1, 1))
+        return z.view(frames * copies, out_h, out_w, cout).permute(0, 3, 1, 2)
+    return z.view(frames * copies, cout, out_h, out_w)
 
 
 def sampled_forward(
