@@ -58,7 +58,7 @@ def bernoulli_mask(shape: torch.Size, keep: float, like: torch.Tensor) -> torch.
     """Bernoulli(keep) / keep in `like`'s dtype and device.
 
     Large masks take each element from 32 random bits (kept when u < round(keep * 2^32)): on this
-    project's CPU `bernoulli_` with the scaling cost 9-15 ns per element and this 3-6 ns, and per-element
+    project's CPU `bernoulli_` with the scaling cost 8-16 ns per element and this 4-10 ns, and per-element
     masks dominate MC sampling and training with element dropout. Small masks keep `bernoulli_`, whose
     fewer calls cost less (13 against 22 us for a 24-channel mask).
     """

@@ -58,6 +58,13 @@ PAPER_CLAIMS = (
     ),
     Claim("spatial dropout steers more accurately (test RMSE)", "test/rmse", "lower", SPATIAL, ELEMENT),
     Claim(
+        "spatial dropout has a lower mean uncertainty error |y - E[y|x]| / Var[y|x] (paper: 1.74 vs 2.67)",
+        "test/mue",
+        "lower",
+        SPATIAL,
+        ELEMENT,
+    ),
+    Claim(
         "spatial dropout's uncertainty is better calibrated (test calibration error)",
         "test/calibration_error",
         "lower",
