@@ -161,6 +161,9 @@ def load_net(ckpt: str | None, seed: int, dropout: str) -> nn.Module:
     return SteeringNet(dropout_kind=dropout).eval()
 
 
+_DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
+
+
 def run(args: argparse.Namespace) -> None:
     device = torch.device(args.device)
     net = load_net(args.ckpt, args.seed, args.dropout).to(device)
@@ -193,9 +196,6 @@ def run(args: argparse.Namespace) -> None:
             results += cell(args, net, layers, hw, peaks, low, samples, batch, device)
     print(f"\nloadavg at end {os.getloadavg()}")
     summary(results)
-
-
-_DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
 
 
 def cell(

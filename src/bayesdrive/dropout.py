@@ -54,6 +54,9 @@ class StochasticDropout(nn.Module):
         return f"keep_prob={self.keep_prob}"
 
 
+SMALL_MASK = 4096  # elements: below this a mask is drawn with `bernoulli_`
+
+
 def bernoulli_mask(shape: torch.Size, keep: float, like: torch.Tensor) -> torch.Tensor:
     """Bernoulli(keep) / keep in `like`'s dtype and device.
 
@@ -69,9 +72,6 @@ def bernoulli_mask(shape: torch.Size, keep: float, like: torch.Tensor) -> torch.
     last_kept = min(max(round(keep * 2**32) - 2**31 - 1, -(2**31)), 2**31 - 1)  # u as signed int32
     mask = bits.view(torch.int32)[:n].view(shape) <= last_kept
     return mask.to(like.dtype).div_(keep)
-
-
-SMALL_MASK = 4096  # elements
 
 
 class BernoulliDropout(StochasticDropout):

@@ -22,7 +22,7 @@ from torch import nn
 from bayesdrive.checkpoints import load_module
 from bayesdrive.config import ConfigError
 from bayesdrive.dropout import GaussianDropout, StochasticDropout
-from bayesdrive.sampling import factored_applies, parse_layers
+from bayesdrive.sampling import factored_applies, parse_layers, partials_weight
 
 FORMATS = ("onnx", "torchscript")
 SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}
@@ -63,9 +63,8 @@ class MCPredictor(nn.Module):
         self.relu = [True] * (len(codes) - 1) + [False]
         self.samples = int(samples)
         self.factored = factored_applies(convs)
-        conv2 = convs[1].op if len(convs) > 1 else convs[0].op
-        per_channel = conv2.weight.detach().transpose(0, 1).reshape(-1, 1, *conv2.kernel_size)
-        self.register_buffer("partials_weight", per_channel.clone())
+        conv2 = convs[1].op if len(convs) > 1 else convs[0].op  # a one-conv net never factors
+        self.register_buffer("partials_weight", partials_weight(conv2.weight.detach()).clone())
         self.register_buffer("conv2_bias", _bias(conv2))
         self.conv2_geometry = (list(conv2.stride), list(conv2.padding), list(conv2.dilation))
         self.label_scale = float(label_scale)

@@ -203,6 +203,12 @@ def _activate(z: torch.Tensor, relu: bool, mask: torch.Tensor | None) -> torch.T
     return z.mul_(mask)
 
 
+def partials_weight(weight: torch.Tensor) -> torch.Tensor:
+    """conv2's weight (O, Cin, kh, kw) as a grouped conv's (Cin * O, 1, kh, kw): group c gives the partials
+    of input channel c through all O filters."""
+    return weight.transpose(0, 1).reshape(-1, 1, *weight.shape[2:])
+
+
 def _factored_conv2(
     op: nn.Conv2d,
     weight: torch.Tensor,
@@ -219,8 +225,7 @@ def _factored_conv2(
     """
     frames, cin = h.shape[:2]
     copies, cout = m.shape[0] // frames, op.out_channels
-    per_channel = weight.transpose(0, 1).reshape(cin * cout, 1, *op.kernel_size)
-    partials = F.conv2d(h, per_channel, None, op.stride, op.padding, op.dilation, groups=cin)
+    partials = F.conv2d(h, partials_weight(weight), None, op.stride, op.padding, op.dilation, groups=cin)
     out_h, out_w = partials.shape[2:]
     pixels = out_h * out_w
     if channels_last:  # stack (F, Cin + 1, L, O): each pass's sum comes out NHWC
