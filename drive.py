@@ -6,7 +6,10 @@ import hydra
 from omegaconf import DictConfig
 
 from bayesdrive.config import ConfigError
+from bayesdrive.console import quiet_dependencies
 from bayesdrive.control.driving import drive
+
+quiet_dependencies()
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="drive")

@@ -3,7 +3,6 @@
 import math
 import os
 import sys
-import warnings
 
 import hydra
 import torch
@@ -12,11 +11,11 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from bayesdrive.config import ConfigError
+from bayesdrive.console import quiet_dependencies
 from bayesdrive.distributed import remember_entry
 from bayesdrive.training import metric_value, train
 
-# conf/hydra/launcher/joblib.yaml is checked against the plugin's schema of the same name, as intended.
-warnings.filterwarnings("ignore", message="(?s).*validated against ConfigStore schema", category=UserWarning)
+quiet_dependencies()
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")

@@ -1,18 +1,22 @@
-"""Training throughput: the Lightning module against a bare PyTorch loop, and the loader on its own.
+"""Training throughput: the Lightning job at the default precision against today's fp32 path, the bare loop.
 
     python benchmarks/bench_train.py                              # the default config, a 400-frame world
     python benchmarks/bench_train.py data.num_workers=2 data.batch_size=64
 
-Arguments are Hydra overrides of conf/train.yaml. Both loops train the same network (same init, full
-dropout rates from the first step), on the same loader and optimizer, interleaved: after each Lightning
-epoch a callback runs one bare-loop epoch and one loader-only epoch, so the shared host's speed drift
-slows all three alike. The first round is a warm-up; ratios are medians of per-round ratios. Prints a
+Arguments are Hydra overrides of conf/train.yaml. Three Lightning jobs train the same network (same
+init, full dropout rates from the first step) on the same loader: spatial dropout at the default
+precision (`trainer.precision=auto`, channels_last), element dropout at the default precision, and
+spatial dropout in fp32 NCHW (the former default). After each Lightning epoch a callback runs one
+bare-loop epoch of the same settings, one bare-loop epoch of the default spatial job (the reference
+that drift-corrects comparisons across jobs) and one loader-only epoch, so the shared host's speed
+drift slows them alike. The first round is a warm-up; ratios are medians of per-round ratios. Prints a
 table; asserts nothing about speed.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import tempfile
@@ -26,6 +30,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, open_dict
 
 import bayesdrive.config  # noqa: F401  (registers the schema)
+from bayesdrive.training import trainer_precision
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 # A 400-frame world; a smaller step size than the default keeps the short runs finite (a diverged run's
@@ -34,17 +39,27 @@ DEFAULTS = [
     "data.source.train_drives=4",
     "data.source.val_drives=1",
     "data.source.test_drives=1",
-    "model.optimizer.lr=0.005",
-    "dropout.warmup_epochs=0",  # the bare loop has no curriculum: same noise in both
+    "model.optimizer.lr=0.0005",
+    "dropout.warmup_steps=0",  # the bare loop has no curriculum: same noise in both
 ]
+JOBS = {
+    "spatial, default precision": [],
+    "element, default precision": ["dropout=element"],
+    "spatial, fp32 NCHW": ["trainer.precision=32-true", "model.channels_last=false"],
+}
 
 
 class Interleaved(pl.Callback):
-    """Times each Lightning epoch, then runs and times one bare-loop epoch and one loader-only epoch."""
+    """Times each Lightning epoch, then a bare-loop epoch of the job and of the reference, and the loader."""
 
-    def __init__(self, cfg: DictConfig) -> None:
-        self.seconds: dict[str, list[float]] = {"lightning": [], "bare loop": [], "loader only": []}
-        self.bare = BareLoop(cfg)
+    def __init__(self, cfg: DictConfig, reference: DictConfig) -> None:
+        self.seconds: dict[str, list[float]] = {
+            "lightning": [],
+            "bare loop": [],
+            "reference": [],
+            "loader": [],
+        }
+        self.bare, self.reference = BareLoop(cfg), BareLoop(reference)
         self.loader = build(cfg)[0].train_dataloader()
 
     def on_train_epoch_start(self, trainer: pl.Trainer, module: pl.LightningModule) -> None:
@@ -53,10 +68,11 @@ class Interleaved(pl.Callback):
     def on_train_epoch_end(self, trainer: pl.Trainer, module: pl.LightningModule) -> None:
         self.seconds["lightning"].append(time.perf_counter() - self.start)
         self.seconds["bare loop"].append(self.bare.epoch(trainer.current_epoch))
+        self.seconds["reference"].append(self.reference.epoch(trainer.current_epoch))
         start = time.perf_counter()
         for _batch in self.loader:
             pass
-        self.seconds["loader only"].append(time.perf_counter() - start)
+        self.seconds["loader"].append(time.perf_counter() - start)
 
 
 class BareLoop:
@@ -65,16 +81,26 @@ class BareLoop:
     def __init__(self, cfg: DictConfig) -> None:
         datamodule, module = build(cfg)
         self.net, self.scale = module.net.train(), module.label_scale
+        self.channels_last = bool(cfg.model.channels_last)
+        if self.channels_last:
+            self.net.to(memory_format=torch.channels_last)
+        precision = trainer_precision(str(cfg.trainer.precision), str(cfg.trainer.accelerator))
+        self.dtype = {"bf16-mixed": torch.bfloat16, "16-mixed": torch.float16}.get(precision)
         optimizer = module.configure_optimizers()
         self.optimizer = optimizer["optimizer"] if isinstance(optimizer, dict) else optimizer
         self.loader = datamodule.train_dataloader()
 
     def epoch(self, epoch: int) -> float:
         self.loader.sampler.set_epoch(epoch)
+        autocast = torch.autocast("cpu", dtype=self.dtype) if self.dtype else contextlib.nullcontext()
         start = time.perf_counter()
         for x, y, _ in self.loader:
+            if self.channels_last:
+                x = x.contiguous(memory_format=torch.channels_last)
             self.optimizer.zero_grad(set_to_none=True)
-            loss = torch.nn.functional.mse_loss(self.net(x), y / self.scale)
+            with autocast:
+                out = self.net(x)
+            loss = torch.nn.functional.mse_loss(out.float(), y / self.scale)
             loss.backward()
             self.optimizer.step()
         return time.perf_counter() - start
@@ -96,11 +122,12 @@ def build(cfg: DictConfig) -> tuple[pl.LightningDataModule, pl.LightningModule]:
     return datamodule, module
 
 
-def interleaved_epochs(cfg: DictConfig, epochs: int) -> dict[str, list[float]]:
+def interleaved_epochs(cfg: DictConfig, reference: DictConfig, epochs: int) -> dict[str, list[float]]:
     datamodule, module = build(cfg)
-    timer = Interleaved(cfg)
+    timer = Interleaved(cfg, reference)
     trainer = hydra.utils.instantiate(
         cfg.trainer,
+        precision=trainer_precision(str(cfg.trainer.precision), str(cfg.trainer.accelerator)),
         max_epochs=epochs,
         logger=False,
         callbacks=[timer],
@@ -125,24 +152,31 @@ def main() -> None:
     p.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml")
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = config(args.overrides, tmp)
-        frames = len(build(cfg)[0].dataset("train"))
-        load = os.getloadavg()
-        print(f"torch {torch.__version__}; threads {torch.get_num_threads()}; loadavg at start {load}")
+        cfgs = {name: config([*args.overrides, *extra], tmp) for name, extra in JOBS.items()}
+        reference = next(iter(cfgs.values()))
+        frames = len(build(reference)[0].dataset("train"))
+        print(f"torch {torch.__version__}; threads {torch.get_num_threads()}; loadavg {os.getloadavg()}")
         print(
-            f"train frames {frames}; batch {cfg.data.batch_size}; num_workers {cfg.data.num_workers}; "
-            f"trainer {cfg.trainer.accelerator} precision {cfg.trainer.precision} "
-            f"deterministic {cfg.trainer.deterministic}; epochs {args.epochs} (first is warm-up)\n"
+            f"train frames {frames}; batch {reference.data.batch_size}; num_workers "
+            f"{reference.data.num_workers}; default precision "
+            f"{trainer_precision('auto', str(reference.trainer.accelerator))}; epochs {args.epochs} "
+            "(first is warm-up)\n"
         )
-        runs = interleaved_epochs(cfg, args.epochs)
-    rate = {k: frames / statistics.median(v[1:] if len(v) > 1 else v) for k, v in runs.items()}
-    print(f"{'loop':12s} {'samples/s':>10s}   epoch seconds")
+        runs = {name: interleaved_epochs(cfg, reference, args.epochs) for name, cfg in cfgs.items()}
+    header = ("lightning/s", "bare/s", "L / bare", "vs reference", "loader x")
+    print(f"{'job':28s} " + " ".join(f"{h:>12s}" for h in header))
     for name, seconds in runs.items():
-        print(f"{name:12s} {rate[name]:10.1f}   {' '.join(f'{s:.2f}' for s in seconds)}")
-    speed = median_ratio(runs["bare loop"], runs["lightning"])
-    feed = median_ratio(runs["lightning"], runs["loader only"])
-    print(f"\nlightning / bare loop: {speed:.3f}   (target >= 0.95)")
-    print(f"loader / training step rate: {feed:.1f}x   (target >= 3)")
+        rate = frames / statistics.median(seconds["lightning"][1:] or seconds["lightning"])
+        bare = frames / statistics.median(seconds["bare loop"][1:] or seconds["bare loop"])
+        ratios = [median_ratio(seconds[k], seconds["lightning"]) for k in ("bare loop", "reference")]
+        feed = median_ratio(seconds["lightning"], seconds["loader"])
+        print(f"{name:28s} {rate:12.1f} {bare:12.1f} {ratios[0]:12.3f} {ratios[1]:12.3f} {feed:12.1f}")
+    print(
+        "\nL / bare: Lightning's step rate over the bare loop's at the same settings (target >= 0.9);"
+        "\nvs reference: the job's Lightning rate over the default spatial bare loop's in the same rounds"
+        " (element / spatial = the ratio of this column's rows, target >= 0.8);"
+        "\nloader x: the loader alone over the training step rate (target >= 3)."
+    )
     print(f"loadavg at end {os.getloadavg()}")
 
 

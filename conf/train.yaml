@@ -5,8 +5,8 @@ defaults:
   - dropout: spatial
   - model: steering
   - vehicle: generic   # before data: a data config may override it (udacity_ch2 -> mkz)
+  - trainer: cpu       # before data: a log source's recipe sets the training length (data/recipe)
   - data: synthetic
-  - trainer: cpu
   - logger: csv
   - callbacks: default
   - paths: default
@@ -29,7 +29,7 @@ mc:
   val_samples: 10    # T for the per-epoch validation inside fit (loss curve, checkpointing)
   chunk: 512         # frames per batched forward (bounds memory)
   tau_inv: 0.0       # homoscedastic noise variance added to the MC variance (1/m^2)
-  fit_tau: false     # fit tau_inv by minimising validation NLL after training
+  recalibration: none  # none | tau | scale | isotonic: fitted on the final validation (metrics/recalibration.py)
   precision: auto    # auto | fp32 | bf16 | fp16 (auto: bf16 where the hardware has it)
   channels_last: true
   method: auto       # auto | batched | factored (auto: factored conv2 where conv dropout is per channel)

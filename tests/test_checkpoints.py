@@ -5,7 +5,7 @@ from bayesdrive.training import train
 
 
 def test_a_checkpoint_rebuilds_the_trained_module(make_config, tmp_path) -> None:
-    record = train(make_config("callbacks=model_checkpoint", "dropout=element", "mc.fit_tau=true"))
+    record = train(make_config("callbacks=model_checkpoint", "dropout=element", "mc.recalibration=tau"))
     ckpt = tmp_path / "checkpoints" / "last.ckpt"
     assert checkpoint_config(ckpt)["dropout"]["kind"] == "element"
     module = load_module(ckpt)

@@ -2,8 +2,9 @@ import numpy as np
 import pytest
 import torch
 
+from bayesdrive.metrics.recalibration import fit_tau_inv
 from bayesdrive.models import SteeringNet
-from bayesdrive.sampling import fit_tau_inv, mc_samples, moments
+from bayesdrive.sampling import mc_samples, moments
 
 
 def _net(kind: str = "element") -> SteeringNet:

@@ -56,7 +56,7 @@ def test_deterministic_baseline_reports_null_uncertainty(make_config) -> None:
 
 
 def test_fitted_tau_makes_the_deterministic_baseline_a_gaussian(make_config) -> None:
-    record = train(make_config("dropout=none", "mc.fit_tau=true"))
+    record = train(make_config("dropout=none", "mc.recalibration=tau"))
     assert record["val"]["tau_inv"] > 0
     assert record["val"]["sharpness"] == pytest.approx(np.sqrt(record["val"]["tau_inv"]))
     assert record["test"]["nll"] is not None

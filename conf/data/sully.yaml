@@ -1,32 +1,10 @@
 # Sully Chen's driving dataset: data.txt of '<file>.jpg <angle_deg>[,<date> <time>]', 455x256.
-_target_: bayesdrive.data.DrivingDataModule
-_convert_: all
-root: null            # the logs' folder: data.root=/path/to/logs
-on_bad_frame: error   # error | skip (skip: a warning, and the list in <run>/data/skipped.json)
-image_shape: [3, 66, 200]
-color: rgb            # rgb | yuv network input
-cache_dir: ${paths.cache_dir}
-batch_size: 32
-eval_batch_size: 100
-num_workers: 0
-seed: ${seed}
-rebalance: false      # inverse-density sampling over curvature bins
-holdout: null         # e.g. {camera: [left]}: train without these conditions, test on them
-augment:
-  _target_: bayesdrive.data.augment.Augment
-  flip_p: 0.5
-  brightness: 0.2
-  contrast: 0.2
-  hue: 0.03
-  shadow_p: 0.3
-  shift_px: 0
-  shift_curvature_per_px: 0.0005
+defaults:
+  - log_source
+  - _self_
+
 source:
-  _target_: bayesdrive.data.LogSource
   name: sully
-  on_bad_frame: ${data.on_bad_frame}
-  workers: 0          # decoding processes (0: min(8, cores)); once per cache entry
-  vehicle: ${vehicle}
   reader:
     _target_: bayesdrive.data.readers.Sully
     root: ${data.root}
@@ -34,15 +12,6 @@ source:
     sign: -1.0          # the dataset's positive angle turns right
     hz: 30.0
   preprocess:
-    _target_: bayesdrive.data.preprocess.Preprocess
     crop_top: 106       # sky rows
-    crop_bottom: 0    # hood rows
-    height: ${data.image_shape.1}
-    width: ${data.image_shape.2}
   split:
-    _target_: bayesdrive.data.splits.SplitSpec
-    by: time          # drive | time (contiguous blocks of block_s, gap_s dropped between splits)
-    ratios: [0.7, 0.15, 0.15]
     block_s: 30.0
-    gap_s: 2.0
-    seed: 0

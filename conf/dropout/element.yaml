@@ -3,5 +3,5 @@ kind: element
 keep_prob:
   conv: 0.9
   fc: 0.5
-# Dropout curriculum over the first epochs: half of them without noise, then a linear ramp to the full rate.
-warmup_epochs: 4
+# Dropout curriculum over the first optimiser steps: half of them without noise, then a linear ramp.
+warmup_steps: 250

@@ -9,7 +9,7 @@ dropout:
   keep_prob:
     conv: 0.9
     fc: 0.5
-  warmup_epochs: 0
+  warmup_steps: 0
 mc:
   samples: 50
   val_samples: 50

@@ -1,12 +1,14 @@
 defaults:
-  - optimizer: adam
   - _self_
+  - optimizer: adam
+  - scheduler: null   # model/scheduler=cosine: per-step warm-up and cosine decay
 
 _target_: bayesdrive.models.SteeringModule
 _convert_: all
 seed: ${seed}
 mc: ${mc}
-dropout_warmup_epochs: ${dropout.warmup_epochs}
+dropout_warmup_steps: ${dropout.warmup_steps}
+channels_last: true   # train in NHWC (faster convolutions on CPU and GPU)
 
 net:
   _target_: bayesdrive.models.SteeringNet

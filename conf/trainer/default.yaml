@@ -3,7 +3,7 @@ default_root_dir: ${paths.output_dir}
 max_epochs: 6
 accelerator: cpu
 devices: 1
-precision: 32-true
+precision: auto   # bf16-mixed where the CPU/GPU has fast bf16, 16-mixed on V100-class GPUs, else 32-true
 deterministic: true
 log_every_n_steps: 10
 num_sanity_val_steps: 0

@@ -9,7 +9,9 @@ import hydra
 import torch
 from omegaconf import OmegaConf
 
+from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
+from bayesdrive.records import atomic_write
 
 
 def checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
@@ -28,3 +30,11 @@ def load_module(path: str | os.PathLike, map_location: str = "cpu") -> SteeringM
     module.load_state_dict(state["state_dict"])
     module.on_load_checkpoint(state)
     return module.eval()
+
+
+def store_recalibration(path: str | os.PathLike, recalibration: Recalibration) -> None:
+    """Put the map fitted on the final validation into the checkpoint, for evaluate, drive and export."""
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    state.setdefault("bayesdrive", {})["recalibration"] = recalibration.params()
+    state["bayesdrive"]["tau_inv"] = recalibration.tau_inv
+    atomic_write(path, lambda f: torch.save(state, f))

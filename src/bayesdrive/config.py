@@ -12,6 +12,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from bayesdrive.dropout import KINDS
+from bayesdrive.metrics.recalibration import METHODS as RECALIBRATIONS
 
 
 class ConfigError(ValueError):
@@ -33,14 +34,14 @@ class KeepProb:
 class DropoutConfig:
     kind: str = "spatial"
     keep_prob: KeepProb = field(default_factory=KeepProb)
-    warmup_epochs: float = 0.0
+    warmup_steps: int = 250
 
     def __post_init__(self) -> None:
         _check(self.kind in KINDS, "dropout.kind", f"one of {', '.join(KINDS)}", self.kind)
         for layer in ("conv", "fc"):
             p = getattr(self.keep_prob, layer)
             _check(0.0 < p <= 1.0, f"dropout.keep_prob.{layer}", "in (0, 1]", p)
-        _check(self.warmup_epochs >= 0.0, "dropout.warmup_epochs", ">= 0", self.warmup_epochs)
+        _check(self.warmup_steps >= 0, "dropout.warmup_steps", ">= 0", self.warmup_steps)
 
 
 @dataclass
@@ -49,7 +50,7 @@ class MCConfig:
     val_samples: int = 10
     chunk: int = 512
     tau_inv: float = 0.0
-    fit_tau: bool = False
+    recalibration: str = "none"
     precision: str = "auto"
     channels_last: bool = True
     method: str = "auto"
@@ -64,6 +65,12 @@ class MCConfig:
             "mc.precision",
             "one of auto, fp32, bf16, fp16",
             self.precision,
+        )
+        _check(
+            self.recalibration in RECALIBRATIONS,
+            "mc.recalibration",
+            f"one of {', '.join(RECALIBRATIONS)}",
+            self.recalibration,
         )
         _check(
             self.method in ("auto", "batched", "factored"),

@@ -18,18 +18,14 @@ Other networks fall back to repeating the batch through the module with its own 
 from __future__ import annotations
 
 import contextlib
-import math
 import weakref
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 import torch.nn.functional as F
-from scipy.optimize import minimize_scalar
 from torch import nn
 
 from bayesdrive.dropout import StochasticDropout, mc_dropout
-from bayesdrive.metrics.uncertainty import gaussian_nll
 
 METHODS = ("auto", "batched", "factored")
 
@@ -378,17 +374,3 @@ def moments(samples: torch.Tensor, tau_inv: float = 0.0) -> Predictive:
     mean = samples.mean(dim=0)
     var = samples.var(dim=0, unbiased=False) + tau_inv
     return Predictive(mean=mean, var=var, samples=samples)
-
-
-def fit_tau_inv(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> float:
-    """Homoscedastic noise variance that minimises validation NLL (1-D bounded search in log space)."""
-    target, mean, var = (np.asarray(a, dtype=np.float64) for a in (target, mean, var))
-    scale = float(np.mean((target - mean) ** 2)) + 1e-12
-    lo, hi = math.log(scale * 1e-6), math.log(scale * 10.0)
-    result = minimize_scalar(
-        lambda log_t: gaussian_nll(target, mean, var + math.exp(log_t)),
-        bounds=(lo, hi),
-        method="bounded",
-        options={"xatol": 1e-4},
-    )
-    return float(math.exp(result.x))

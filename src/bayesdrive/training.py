@@ -12,15 +12,18 @@ import hydra
 import lightning.pytorch as pl
 import numpy as np
 import optuna
+import torch
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
+from bayesdrive.checkpoints import store_recalibration
 from bayesdrive.config import validate
 from bayesdrive.data.report import data_sections
 from bayesdrive.distributed import is_rank_zero
 from bayesdrive.metrics import convergence_summary
 from bayesdrive.models import SteeringModule
 from bayesdrive.records import atomic_write_json, job_record
+from bayesdrive.sampling import resolve_precision
 from bayesdrive.summary import print_summary
 from bayesdrive.tracking import finish_runs
 
@@ -31,6 +34,19 @@ def _instantiate_all(section: DictConfig | None) -> list[Any]:
     if not section:
         return []
     return [hydra.utils.instantiate(c) for c in section.values() if c is not None and "_target_" in c]
+
+
+def trainer_precision(precision: str, accelerator: str) -> str:
+    """Lightning's precision for `trainer.precision`; `auto` follows `mc.precision=auto`'s choice.
+
+    bf16 autocast where the device has fast bf16 (CPUs with AMX/avx512-bf16, Ampere+ GPUs: no loss
+    scaling needed), fp16 with loss scaling on older GPUs (V100), fp32 elsewhere.
+    """
+    if precision != "auto":
+        return precision
+    cuda = accelerator in ("gpu", "cuda") or (accelerator == "auto" and torch.cuda.is_available())
+    dtype = resolve_precision("auto", torch.device("cuda" if cuda else "cpu"))
+    return {torch.bfloat16: "bf16-mixed", torch.float16: "16-mixed"}.get(dtype, "32-true")  # type: ignore[arg-type]
 
 
 def _best_checkpoint(trainer: pl.Trainer) -> str | None:
@@ -104,7 +120,10 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
     callbacks = _instantiate_all(cfg.get("callbacks")) + _trial_callbacks(cfg)
     if not loggers:  # an LR monitor has nothing to write to without a logger (Lightning refuses it)
         callbacks = [cb for cb in callbacks if not isinstance(cb, LearningRateMonitor)]
-    trainer: pl.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    precision = trainer_precision(str(cfg.trainer.precision), str(cfg.trainer.accelerator))
+    trainer: pl.Trainer = hydra.utils.instantiate(
+        cfg.trainer, callbacks=callbacks, logger=loggers or False, precision=precision
+    )
 
     status = "completed"
     ckpt = cfg.ckpt_path
@@ -118,6 +137,8 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
             trainer.test(model, datamodule=datamodule, ckpt_path=ckpt or None, verbose=False)
 
     results = model.results
+    if ckpt and trainer.is_global_zero and model.recalibrations:
+        store_recalibration(ckpt, model.recalibration)
     reference = (results.get("val") or {}).get("baselines", {}).get("rmse_zero")
     record = job_record(
         cfg,
@@ -129,6 +150,7 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
         convergence=convergence_summary(model.history["val_loss"], (reference or 0.0) ** 2)
         | {"epochs": len(model.history["val_loss"]), **model.history},
         curves={split: r["curves"] for split, r in results.items()},
+        recalibration=_recalibration_section(model),
         runtime_s=round(time.time() - started, 2),
         checkpoint=ckpt,
     )
@@ -139,8 +161,19 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
         _save_predictions(output_dir, results)
         atomic_write_json(output_dir / "metrics.json", record)
         print_summary(record)
+        print(f"run folder: {output_dir.resolve()}")
     finish_runs(trainer, record)  # each job closes its own W&B run (a multirun's next job opens a new one)
     return record
+
+
+def _recalibration_section(model: SteeringModule) -> dict[str, Any]:
+    """The map in use and, fitted on the same validation split, every map's val/test metrics side by side."""
+    by_method = {
+        m: {"params": r.params() | {"knots": None}}
+        | {s: res["recalibrated"][m] for s, res in model.results.items()}
+        for m, r in model.recalibrations.items()
+    }
+    return {"method": model.recalibration.method, "fitted_on": "val", "by_method": by_method}
 
 
 def metric_value(record: dict[str, Any], name: str | Sequence[str]) -> float | list[float | None] | None:

@@ -8,7 +8,7 @@ from torch.utils.data import DataLoader
 from bayesdrive.data import FrameDataset, FrameSet
 from bayesdrive.data.augment import Augment, shift_columns
 from bayesdrive.data.datamodule import EpochShuffleSampler
-from bayesdrive.data.labels import inverse_density_weights
+from bayesdrive.data.labels import inverse_density_weights, smoothed_training_labels
 
 PLAIN = Augment(flip_p=0.0, brightness=0.0, contrast=0.0, hue=0.0, shadow_p=0.0)
 
@@ -92,3 +92,21 @@ def test_rebalancing_weights_equalise_curvature_bins() -> None:
     drawn = np.asarray(list(iter(sampler)))
     assert 0.35 < np.mean(drawn >= 90) < 0.65  # the rare curve is now drawn about half the time
     assert list(iter(sampler)) == list(iter(EpochShuffleSampler(100, seed=0, weights=w)))
+
+
+def test_label_smoothing_averages_training_runs_and_keeps_evaluation_labels_raw() -> None:
+    t = np.arange(40) * 0.1
+    t[20:] += 5.0  # a second run after a gap
+    spikes = np.where(np.arange(40) % 5 == 0, 1.0, 0.0).astype(np.float32)
+    split = np.array(["train"] * 30 + ["val"] * 10)
+    frames = FrameSet(
+        frames=np.zeros((40, 2, 2, 3), np.uint8),
+        labels=spikes,
+        split=split,
+        drive=np.zeros(40, dtype=int),
+        time_s=t,
+    )
+    smooth = smoothed_training_labels(frames, window_s=0.45)  # 5 frames: one spike in each window
+    assert np.allclose(smooth[2:18], 0.2)  # inside the first run
+    assert np.array_equal(smooth[30:], spikes[30:])  # validation untouched
+    assert smooth[19] == pytest.approx(np.mean(spikes[17:20]))  # the run ends at the gap

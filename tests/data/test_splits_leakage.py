@@ -61,3 +61,25 @@ def test_bad_spec_is_rejected() -> None:
         SplitSpec(by="frame")
     with pytest.raises(ValueError, match="ratios"):
         SplitSpec(ratios=(0.5, 0.5))
+
+
+def test_blocked_folds_use_every_block_once_as_test_and_the_next_as_validation() -> None:
+    drive, time_s = frames(drives=2, seconds=100.0, hz=10.0)
+    splits = [assign_splits(drive, time_s, SplitSpec(folds=5, fold=k, gap_s=1.0)) for k in range(5)]
+    t = time_s - time_s.min()
+    block = np.minimum((t / t.max() * 5).astype(int), 4)
+    for k, split in enumerate(splits):
+        assert set(block[split == "test"]) == {k}
+        assert set(block[split == "val"]) == {(k + 1) % 5}
+        assert set(block[split == "train"]) == set(range(5)) - {k, (k + 1) % 5}
+        assert 0 < (split == "gap").mean() < 0.1  # only the first second after each boundary
+    tested = np.stack([s == "test" for s in splits])
+    assert tested.sum(axis=0).max() == 1 and tested.any(axis=0).mean() > 0.9
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"), [({"folds": 2}, "folds >= 3"), ({"folds": 4, "fold": 4}, "fold")]
+)
+def test_bad_fold_settings_name_the_key(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        SplitSpec(**kwargs)

@@ -15,7 +15,12 @@ from torch.utils.data import DataLoader, Dataset, Sampler
 
 from bayesdrive.data.augment import Augment
 from bayesdrive.data.frames import SPLITS, DataError, FrameSet
-from bayesdrive.data.labels import inverse_density_weights, label_histograms, plot_histograms
+from bayesdrive.data.labels import (
+    inverse_density_weights,
+    label_histograms,
+    plot_histograms,
+    smoothed_training_labels,
+)
 from bayesdrive.data.preprocess import to_color
 from bayesdrive.seeding import derived_seed
 
@@ -93,8 +98,10 @@ class DrivingDataModule(pl.LightningDataModule):
 
     `augment` (train only) and `rebalance` (inverse-density sampling over curvature bins) are off by
     default. `holdout` ({tag: [values]}) moves frames of those conditions out of train and val into
-    test, for the out-of-distribution check. `root` and `on_bad_frame` are read by log sources through
-    interpolation (`${data.root}`), so they can be set as `data.root=...` on the command line.
+    test, for the out-of-distribution check. `label_smoothing_s` > 0 trains on the moving average of
+    the labels over that many seconds (validation and test stay raw). `root` and `on_bad_frame` are
+    read by log sources through interpolation (`${data.root}`), so they can be set as `data.root=...`
+    on the command line.
     """
 
     def __init__(
@@ -110,6 +117,7 @@ class DrivingDataModule(pl.LightningDataModule):
         augment: Augment | None = None,
         rebalance: bool = False,
         holdout: Mapping[str, Sequence[str]] | None = None,
+        label_smoothing_s: float = 0.0,
         root: str | None = None,
         on_bad_frame: str = "error",
     ) -> None:
@@ -120,6 +128,9 @@ class DrivingDataModule(pl.LightningDataModule):
         self.num_workers, self.seed = num_workers, seed
         self.color, self.augment, self.rebalance = color, augment, rebalance
         self.holdout = {str(k): [str(v) for v in vs] for k, vs in (holdout or {}).items()}
+        if label_smoothing_s < 0:
+            raise DataError(f"data.label_smoothing_s must be >= 0, got {label_smoothing_s}")
+        self.label_smoothing_s = float(label_smoothing_s)
         self.root, self.on_bad_frame = root, on_bad_frame
         self.frames: FrameSet | None = None
         self.heldout: np.ndarray | None = None  # per frame: of a held-out condition
@@ -142,6 +153,8 @@ class DrivingDataModule(pl.LightningDataModule):
                     f"data split {split!r} is empty ({len(frames.labels)} frames, "
                     f"{len(np.unique(frames.drive))} drives): adjust the split ratios or block_s"
                 )
+        if self.label_smoothing_s > 0:
+            frames.labels = smoothed_training_labels(frames, self.label_smoothing_s)
         self.frames = frames
 
     def _hold_out(self, frames: FrameSet) -> np.ndarray:

@@ -52,3 +52,26 @@ def plot_histograms(hist: dict[str, dict[str, list[float]]], path: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def smoothed_training_labels(frames: FrameSet, window_s: float, max_gap_s: float = 1.0) -> np.ndarray:
+    """Labels with each training frame's replaced by the centred `window_s` moving average of its run.
+
+    Keyboard-driven simulator logs steer in spikes (tap, release) while the road curves smoothly: the
+    spike is not visible in the frame, so regressing it only adds label noise. A run is a stretch of one
+    drive's training frames without a time gap over `max_gap_s`; validation and test labels stay raw,
+    so metrics are always against what the driver did.
+    """
+    labels = np.asarray(frames.labels, dtype=np.float64).copy()
+    train = np.flatnonzero(frames.split == "train")
+    for drive in np.unique(frames.drive[train]):
+        rows = train[frames.drive[train] == drive]
+        rows = rows[np.argsort(frames.time_s[rows], kind="stable")]
+        t = np.asarray(frames.time_s[rows], dtype=np.float64)
+        for run in np.split(np.arange(len(rows)), np.flatnonzero(np.diff(t) > max_gap_s) + 1):
+            tr, y = t[run], labels[rows[run]]
+            lo = np.searchsorted(tr, tr - window_s / 2, side="left")
+            hi = np.searchsorted(tr, tr + window_s / 2, side="right")
+            csum = np.concatenate([[0.0], np.cumsum(y)])
+            labels[rows[run]] = (csum[hi] - csum[lo]) / (hi - lo)
+    return labels.astype(np.asarray(frames.labels).dtype)

@@ -18,13 +18,22 @@ GAP = "gap"
 
 @dataclass(frozen=True)
 class SplitSpec:
-    """`by`: drive or time. Ratios of train/val/test frames; time blocks of `block_s`, `gap_s` apart."""
+    """`by`: drive or time. Ratios of train/val/test frames; time blocks of `block_s`, `gap_s` apart.
+
+    `folds` = k > 1 (with `by: time`) is blocked cross-validation instead: each drive's time span is cut
+    into k contiguous blocks; block `fold` is the test split, the next block (cyclically) validation,
+    the rest training, `gap_s` dropped at every boundary between splits. One split of a short log is a
+    noisy judge (its few blocks may steer much harder or softer than the rest); k folds use every block
+    once as test data.
+    """
 
     by: str = "time"
     ratios: tuple[float, float, float] = (0.7, 0.15, 0.15)
     block_s: float = 20.0
     gap_s: float = 2.0
     seed: int = 0
+    folds: int = 0
+    fold: int = 0
 
     def __post_init__(self) -> None:
         if self.by not in ("drive", "time"):
@@ -34,6 +43,13 @@ class SplitSpec:
             raise ValueError(f"data split.ratios must be 3 non-negative numbers, got {list(self.ratios)}")
         if self.block_s <= 0 or self.gap_s < 0:
             raise ValueError(f"data split needs block_s > 0 and gap_s >= 0, got {self.block_s}, {self.gap_s}")
+        if self.folds:
+            if self.by != "time" or self.folds < 3:
+                raise ValueError(
+                    f"data split.folds needs by=time and folds >= 3, got {self.by}, {self.folds}"
+                )
+            if not 0 <= self.fold < self.folds:
+                raise ValueError(f"data split.fold must be in [0, {self.folds - 1}], got {self.fold}")
 
 
 def _assign_units(sizes: np.ndarray, ratios: np.ndarray, seed: int, tag: str) -> np.ndarray:
@@ -63,21 +79,32 @@ def assign_splits(drive: np.ndarray, time_s: np.ndarray, spec: SplitSpec) -> np.
     for d in range(len(drives)):
         rows = np.flatnonzero(drive_of == d)
         t = time_s[rows] - time_s[rows].min()
-        block = np.floor(t / spec.block_s).astype(np.int64)
-        _, block = np.unique(block, return_inverse=True)
-        unit = _assign_units(np.bincount(block), ratios, spec.seed, f"time:{drives[d]}")
-        s = unit[block]
-        # A frame closer than gap_s after a frame of another split (in time) is dropped.
-        order = np.argsort(time_s[rows], kind="stable")
-        ts, ss = time_s[rows][order], s[order]
-        keep = np.ones(len(rows), dtype=bool)
-        last_t = {k: -np.inf for k in range(3)}
-        for i in range(len(rows)):
-            others = max(last_t[k] for k in range(3) if k != ss[i])
-            if ts[i] - others < spec.gap_s:
-                keep[i] = False
-            else:
-                last_t[ss[i]] = ts[i]
-        ss = np.where(keep, ss, 3)
-        split[rows[order]] = ss
+        s = _fold_units(t, spec) if spec.folds else _block_units(t, ratios, spec, str(drives[d]))
+        order = np.argsort(t, kind="stable")
+        split[rows[order]] = _drop_gaps(t[order], s[order], spec.gap_s)
     return names[split]
+
+
+def _block_units(t: np.ndarray, ratios: np.ndarray, spec: SplitSpec, drive: str) -> np.ndarray:
+    block = np.floor(t / spec.block_s).astype(np.int64)
+    _, block = np.unique(block, return_inverse=True)
+    return _assign_units(np.bincount(block), ratios, spec.seed, f"time:{drive}")[block]
+
+
+def _fold_units(t: np.ndarray, spec: SplitSpec) -> np.ndarray:
+    """Test for block `fold` of k equal time spans, validation for the next one, training elsewhere."""
+    block = np.minimum((t / max(float(t.max()), 1e-9) * spec.folds).astype(np.int64), spec.folds - 1)
+    return np.select([block == spec.fold, block == (spec.fold + 1) % spec.folds], [2, 1], 0)
+
+
+def _drop_gaps(ts: np.ndarray, ss: np.ndarray, gap_s: float) -> np.ndarray:
+    """Split 3 (gap) for every frame closer than gap_s after a frame of another split; time-sorted input."""
+    keep = np.ones(len(ts), dtype=bool)
+    last_t = {k: -np.inf for k in range(3)}
+    for i in range(len(ts)):
+        others = max(last_t[k] for k in range(3) if k != ss[i])
+        if ts[i] - others < gap_s:
+            keep[i] = False
+        else:
+            last_t[ss[i]] = ts[i]
+    return np.where(keep, ss, 3)

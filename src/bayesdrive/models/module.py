@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable
 from typing import Any
@@ -13,8 +14,9 @@ from torch import nn
 from torchmetrics import MeanMetric
 
 from bayesdrive.dropout import stochastic_layers
-from bayesdrive.metrics import PredictionGatherer, baseline_rmse, split_curves, split_metrics
-from bayesdrive.sampling import fit_tau_inv, mc_samples
+from bayesdrive.metrics import PredictionGatherer, baseline_rmse, split_curves
+from bayesdrive.metrics.recalibration import METHODS, Recalibration, fit_recalibration
+from bayesdrive.sampling import mc_samples
 from bayesdrive.seeding import derived_seed
 
 Batch = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
@@ -36,7 +38,8 @@ class SteeringModule(pl.LightningModule):
         scheduler: Callable[..., Any] | None = None,
         mc: dict[str, Any] | None = None,
         seed: int = 0,
-        dropout_warmup_epochs: float = 0.0,
+        dropout_warmup_steps: int = 0,
+        channels_last: bool = False,
     ) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False, ignore=["net", "optimizer", "scheduler"])
@@ -47,15 +50,17 @@ class SteeringModule(pl.LightningModule):
             "val_samples": 10,
             "chunk": 512,
             "tau_inv": 0.0,
-            "fit_tau": False,
+            "recalibration": "none",
             "precision": "fp32",
             "channels_last": False,
             "method": "auto",
             "compile": False,
         } | dict(mc or {})
         self.seed = seed
-        self.dropout_warmup_epochs = float(dropout_warmup_epochs)
-        self.tau_inv = float(self.mc["tau_inv"])
+        self.dropout_warmup_steps = int(dropout_warmup_steps)
+        self.channels_last = bool(channels_last)
+        self.recalibration = Recalibration(tau_inv=float(self.mc["tau_inv"]))
+        self.recalibrations: dict[str, Recalibration] = {}  # every method, fitted on the final validation
         self.train_loss = MeanMetric()
         self.gatherers = nn.ModuleDict({s: PredictionGatherer() for s in ("val", "test")})
         self.register_buffer("train_label_mean", torch.zeros((), dtype=torch.float64))
@@ -107,22 +112,28 @@ class SteeringModule(pl.LightningModule):
     def on_train_epoch_start(self) -> None:
         self._reseed("train")
 
+    def on_fit_start(self) -> None:
+        if self.channels_last:  # NHWC: oneDNN's and cuDNN's fast convolution layout, in fp32 and bf16 alike
+            self.net.to(memory_format=torch.channels_last)
+
     def on_train_batch_start(self, batch: Batch, batch_idx: int) -> None:
-        """Dropout curriculum: no noise for the first half of the warm-up, then a linear ramp to full rate.
+        """Dropout curriculum: no noise for the first half of the warm-up steps, then a linear ramp.
 
         With keep probability 0.5 on every FC layer the network otherwise settles on a constant output (the
         noise it would carry costs more than the signal it could fit) before it has learned any features.
+        Counted in optimiser steps, so the curriculum is the same amount of learning on any data size.
         """
-        if self.dropout_warmup_epochs <= 0:
+        if self.dropout_warmup_steps <= 0:
             return
-        steps = self.dropout_warmup_epochs * max(1, int(self.trainer.num_training_batches))
-        scale = min(1.0, max(0.0, 2.0 * self.global_step / steps - 1.0))
+        scale = min(1.0, max(0.0, 2.0 * self.global_step / self.dropout_warmup_steps - 1.0))
         for layer in stochastic_layers(self.net):
             layer.warmup = scale
 
     def training_step(self, batch: Batch, batch_idx: int) -> torch.Tensor | None:
         x, y, _ = batch
-        loss = nn.functional.mse_loss(self.net(x), y / self.label_scale)
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        loss = nn.functional.mse_loss(self.net(x).float(), y / self.label_scale)
         # All DDP ranks decide together: one rank skipping backward alone would hang the others' all-reduce.
         if not self.trainer.strategy.reduce_boolean_decision(bool(torch.isfinite(loss)), all=True):
             self.diverged = True
@@ -131,7 +142,9 @@ class SteeringModule(pl.LightningModule):
             return None
         mse = loss.detach() * self.label_scale**2  # logged in (1/m)^2, like the validation loss
         self.train_loss.update(mse)
-        self.log("train/loss", mse, on_step=True, on_epoch=False, prog_bar=True, batch_size=len(y))
+        self.log("train/loss", mse, on_step=True, on_epoch=False, batch_size=len(y))
+        # The bar shows the optimiser's loss (MSE / label RMS^2, ~1 for predict-zero): 1/m^2 reads 0.000.
+        self.log("loss", loss.detach(), on_step=True, on_epoch=False, prog_bar=True, logger=False)
         return loss
 
     def on_train_epoch_end(self) -> None:
@@ -165,7 +178,8 @@ class SteeringModule(pl.LightningModule):
     def predict_step(self, batch: Batch, batch_idx: int) -> dict[str, torch.Tensor]:
         x, _, index = batch
         mean, var = self.predictive(x)
-        return {"index": index, "mean": mean, "var": var + self.tau_inv}
+        var = torch.as_tensor(self.recalibration.variance(var.cpu().numpy()), dtype=mean.dtype)
+        return {"index": index, "mean": mean, "var": var}
 
     def on_validation_epoch_end(self) -> None:
         self._summarise("val")
@@ -177,10 +191,16 @@ class SteeringModule(pl.LightningModule):
         arrays = self.gatherers[stage].compute()
         self.gatherers[stage].reset()
         fitting = self.trainer.state.fn == "fit"
-        if stage == "val" and not fitting and self.mc["fit_tau"]:
-            self.tau_inv = fit_tau_inv(arrays["target"], arrays["mean"], arrays["var"])
-        target, mean, var = arrays["target"], arrays["mean"], arrays["var"] + self.tau_inv
-        metrics = split_metrics(target, mean, var) | {"tau_inv": self.tau_inv, "n": int(len(target))}
+        target, mean, raw_var = arrays["target"], arrays["mean"], arrays["var"]
+        if stage == "val" and not fitting:
+            tau = float(self.mc["tau_inv"])
+            self.recalibrations = {m: fit_recalibration(m, target, mean, raw_var, tau) for m in METHODS}
+            self.recalibration = self.recalibrations[str(self.mc["recalibration"])]
+        var = self.recalibration.variance(raw_var)
+        metrics = self.recalibration.metrics(target, mean, raw_var) | {
+            "tau_inv": self.tau_inv,
+            "n": int(len(target)),
+        }
         loss = float(np.mean((target - mean) ** 2)) if len(target) else math.nan
         # Every rank computed these from the same gathered split: the DDP mean is the value itself.
         sync = self.trainer.world_size > 1
@@ -198,24 +218,42 @@ class SteeringModule(pl.LightningModule):
             "metrics": metrics,
             "baselines": baseline_rmse(target, float(self.train_label_mean)),
             "curves": split_curves(target, mean, var),
-            "arrays": {"index": arrays["index"], "target": target, "mean": mean, "var": var},
+            "arrays": {
+                "index": arrays["index"],
+                "target": target,
+                "mean": mean,
+                "var": var,
+                "var_raw": raw_var,
+            },
+            "recalibrated": {m: r.metrics(target, mean, raw_var) for m, r in self.recalibrations.items()},
         }
+
+    @property
+    def tau_inv(self) -> float:
+        return self.recalibration.tau_inv
 
     # ---- optimisation and checkpoints -----------------------------------------------------------
     def configure_optimizers(self) -> Any:
         optimizer = self.optimizer_factory(params=self.parameters())
         if self.scheduler_factory is None:
             return optimizer
+        if "total_steps" in inspect.signature(self.scheduler_factory).parameters:  # a per-step schedule
+            scheduler = self.scheduler_factory(optimizer=optimizer, total_steps=self._total_steps())
+            return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
         scheduler = self.scheduler_factory(optimizer=optimizer)
         return {
             "optimizer": optimizer,
             "lr_scheduler": {"scheduler": scheduler, "monitor": "val/loss", "interval": "epoch"},
         }
 
+    def _total_steps(self) -> int:
+        return max(1, int(self.trainer.estimated_stepping_batches))
+
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["bayesdrive"] = {
             "history": self.history,
             "tau_inv": self.tau_inv,
+            "recalibration": self.recalibration.params(),
             "config": self.run_config,
         }
 
@@ -224,5 +262,8 @@ class SteeringModule(pl.LightningModule):
         if self._trainer is not None and self.trainer.state.fn != "fit":
             return  # evaluating a checkpoint: keep this run's history and fitted tau
         self.history = {k: list(v) for k, v in state.get("history", self.history).items()}
-        self.tau_inv = float(state.get("tau_inv", self.tau_inv))
+        if "recalibration" in state:
+            self.recalibration = Recalibration.from_params(state["recalibration"])
+        elif state.get("tau_inv"):
+            self.recalibration = Recalibration("tau", tau_inv=float(state["tau_inv"]))
         self.run_config = state.get("config", self.run_config)

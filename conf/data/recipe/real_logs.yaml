@@ -1,0 +1,5 @@
+# @package _global_
+# Training length and schedule for recorded logs of a few thousand frames (docs/EXPERIMENTS.md, "Real
+# roads"): pulled in by every log source; command-line values still win (trainer.max_epochs=...).
+trainer:
+  max_epochs: 20
