@@ -28,17 +28,17 @@ def test_element_keep_rate_and_mean(keep: float) -> None:
 
 
 @pytest.mark.parametrize("keep", [0.1, 0.5, 0.9, 0.999])
-def test_bernoulli_mask_rate_and_independent_halves_of_each_draw(keep: float) -> None:
-    n = 400_001  # odd: the last 64-bit draw is half used
-    mask = bernoulli_mask(torch.Size((n,)), keep, torch.empty(0, dtype=torch.float64))  # the 32-bit path
+def test_bernoulli_mask_rate_and_independent_quarters_of_each_draw(keep: float) -> None:
+    n = 400_003  # the last 64-bit draw is partly used
+    mask = bernoulli_mask(torch.Size((n,)), keep, torch.empty(0, dtype=torch.float64))  # the 16-bit path
     kept = mask > 0
     se = (keep * (1 - keep) / n) ** 0.5
     assert abs(kept.double().mean().item() - keep) < 5 * se
     assert torch.all(mask[kept] == 1 / keep)
-    # elements 2i and 2i+1 come from one 64-bit draw: both kept must be as likely as for independent draws
-    pairs = kept[: n - 1].view(-1, 2).all(dim=1).double()
-    pair_se = (keep**2 * (1 - keep**2) / pairs.numel()) ** 0.5
-    assert abs(pairs.mean().item() - keep**2) < 5 * pair_se
+    # elements 4i..4i+3 come from one 64-bit draw: all four kept must be as likely as for independent draws
+    quads = kept[: n - 3].view(-1, 4).all(dim=1).double()
+    quad_se = (keep**4 * (1 - keep**4) / quads.numel()) ** 0.5
+    assert abs(quads.mean().item() - keep**4) < 5 * quad_se
 
 
 @pytest.mark.parametrize("shape", [(7, 9), (70, 90)])  # below and above SMALL_MASK elements

@@ -25,7 +25,7 @@ augment:
   contrast: 0.2
   hue: 0.03
   shadow_p: 0.3
-  shift_px: 0
+  shift_px: 20        # lateral shift up to 20 columns, label corrected (docs/EXPERIMENTS.md, real roads)
   shift_curvature_per_px: 0.0005
 source:
   _target_: bayesdrive.data.LogSource

@@ -60,18 +60,20 @@ SMALL_MASK = 4096  # elements: below this a mask is drawn with `bernoulli_`
 def bernoulli_mask(shape: torch.Size, keep: float, like: torch.Tensor) -> torch.Tensor:
     """Bernoulli(keep) / keep in `like`'s dtype and device.
 
-    Large masks take each element from 32 random bits (kept when u < round(keep * 2^32)): on this
-    project's CPU `bernoulli_` with the scaling cost 8-16 ns per element and this 4-10 ns, and per-element
-    masks dominate MC sampling and training with element dropout. Small masks keep `bernoulli_`, whose
-    fewer calls cost less (13 against 22 us for a 24-channel mask).
+    Large masks take each element from 16 random bits (kept when u < round(keep * 2^16), so keep is
+    honoured to 1.5e-5), four elements per 64-bit draw, and turn the boolean into the dtype through a
+    uint8 view. On this project's CPU that is 3-4x faster than 32-bit draws with a bool-to-bf16
+    conversion, whose cast and scale took more time than the random numbers; per-element masks dominate
+    MC sampling and training with element dropout. Small masks keep `bernoulli_`, whose fewer calls cost
+    less (13 against 22 us for a 24-channel mask).
     """
     n = shape.numel()
     if n < SMALL_MASK:
         return torch.empty(shape, dtype=like.dtype, device=like.device).bernoulli_(keep).div_(keep)
-    bits = torch.empty((n + 1) // 2, dtype=torch.int64, device=like.device).random_(-(2**63), None)
-    last_kept = min(max(round(keep * 2**32) - 2**31 - 1, -(2**31)), 2**31 - 1)  # u as signed int32
-    mask = bits.view(torch.int32)[:n].view(shape) <= last_kept
-    return mask.to(like.dtype).div_(keep)
+    bits = torch.empty((n + 3) // 4, dtype=torch.int64, device=like.device).random_(-(2**63), None)
+    last_kept = min(max(round(keep * 2**16) - 2**15 - 1, -(2**15)), 2**15 - 1)  # u as signed int16
+    kept = bits.view(torch.int16)[:n].view(shape) <= last_kept
+    return kept.view(torch.uint8).to(like.dtype).div_(keep)
 
 
 class BernoulliDropout(StochasticDropout):
