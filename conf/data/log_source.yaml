@@ -1,7 +1,7 @@
 # What every recorded-log source shares; each source file (udacity_sim, udacity_ch2, sully, comma,
 # manifest) pulls this in and sets its reader, crop and split. Not a source on its own.
 defaults:
-  - recipe/real_logs@_global_   # training length for real logs (conf/data/recipe/real_logs.yaml)
+  - recipe@_global_: real_logs   # training length for recorded logs (conf/data/recipe/)
   - _self_
 
 _target_: bayesdrive.data.DrivingDataModule
