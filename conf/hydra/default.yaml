@@ -10,3 +10,7 @@ callbacks:
   # After each job: wait for its DDP child ranks, close the process group (bayesdrive.distributed).
   ddp_cleanup:
     _target_: bayesdrive.distributed.DDPJobCleanup
+  # A multirun's progress (jobs done / planned, failures, elapsed, ETA): one console line per finished job
+  # and <sweep dir>/progress.json (bayesdrive.progress).
+  progress:
+    _target_: bayesdrive.progress.SweepProgress
