@@ -1,17 +1,22 @@
-"""The data sections of a job record: metrics per condition tag and the held-out-condition check."""
+"""The data sections of a job record: metrics per condition tag, the held-out-condition check, and the
+variance against the training-label density."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from bayesdrive.metrics.conditions import condition_metrics, ood_summary
+from bayesdrive.metrics.scarcity import scarcity_summary
 
 
 def data_sections(
     datamodule: Any, results: dict[str, dict[str, Any]], output_dir: Path | None, loggers: list[Any] = ()
 ) -> dict[str, Any]:
-    """`data` (split counts), `conditions` ({split: {condition: metrics}}) and `ood` for metrics.json.
+    """`data` (split counts), `conditions` ({split: {condition: metrics}}), `ood` and `scarcity`
+    ({split: scarcity_summary}) for metrics.json.
 
     Writes the run's `data/` report when `output_dir` is given, and logs `<split>/<condition>/<metric>`.
     """
@@ -34,6 +39,9 @@ def data_sections(
         for lg in loggers:
             lg.log_metrics(flat)
             lg.save()
+    if results:
+        train_labels = np.asarray(frames.labels)[frames.indices("train")]
+        out["scarcity"] = {split: scarcity_summary(train_labels, r["arrays"]) for split, r in results.items()}
     heldout = getattr(datamodule, "heldout", None)
     if heldout is not None and heldout.any() and "test" in results:
         out["ood"] = {"holdout": datamodule.holdout} | ood_summary(results["test"]["arrays"], heldout)
