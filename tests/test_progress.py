@@ -1,10 +1,11 @@
 """A multirun's progress: the plan from the sweep's overrides, the progress file and console lines of a
-real small sweep."""
+real small sweep, and what `compare` says about a sweep that has not finished."""
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf, open_dict
 
+from bayesdrive.analysis.__main__ import main as analysis_main
 from bayesdrive.progress import planned_jobs, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -96,3 +98,24 @@ def test_progress_file_and_console_after_a_real_multirun(sweep: tuple[Path, str]
     ]
     assert all("ETA" in line for line in lines[:-1]) and "ETA" not in lines[-1]
     assert planned_jobs(OmegaConf.load(folder / "multirun.yaml")) == 4
+
+
+def test_compare_on_an_unfinished_sweep_says_what_is_missing(
+    sweep: tuple[Path, str], tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    folder = shutil.copytree(sweep[0], tmp_path / "running")
+    (folder / "2" / "metrics.json").unlink()  # job 2 still running
+    shutil.rmtree(folder / "3")  # job 3 not started
+    progress = json.loads((folder / "progress.json").read_text())
+    (folder / "progress.json").write_text(json.dumps(progress | {"finished": False}))
+    assert analysis_main(["compare", str(folder)]) == 0
+    expected = (
+        f"Sweep {folder.resolve()}: 2 of 4 planned jobs finished, 2 missing (1 started without a record, "
+        "1 not started); the sweep is still running (or was killed): this report covers the finished "
+        "jobs only."
+    )
+    assert expected in capsys.readouterr().out
+    assert expected in (folder / "report" / "report.md").read_text()
+    (folder / "progress.json").unlink()  # an older sweep without one: the plan comes from multirun.yaml
+    assert analysis_main(["compare", str(folder)]) == 0
+    assert f"Sweep {folder.resolve()}: 2 of 4 planned jobs finished, 2 missing" in capsys.readouterr().out

@@ -15,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 import bayesdrive
 
 SCHEMA_KEYS = ("status", "seed", "config_hash", "version")
+UNHASHED_KEYS = ("seed", "paths", "trial", "ckpt_path")  # what may differ between seeds of one setting
 
 
 def config_hash(cfg: DictConfig) -> str:
@@ -24,7 +25,7 @@ def config_hash(cfg: DictConfig) -> str:
     """
     container = OmegaConf.to_container(cfg, resolve=False)
     assert isinstance(container, dict)
-    for key in ("seed", "paths", "trial", "ckpt_path"):
+    for key in UNHASHED_KEYS:
         container.pop(key, None)
     blob = json.dumps(container, sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:12]

@@ -31,7 +31,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         claims = load_claims(args.claims) if args.claims else PAPER_CLAIMS
         metrics = [m.strip() for m in args.metrics.split(",") if m.strip()] if args.metrics else METRICS
-        comparison = compare(args.dirs, metrics=metrics, claims=claims, seed=args.seed)
+        comparison = compare(
+            args.dirs, metrics=metrics, claims=claims, seed=args.seed, strict_claims=args.claims is not None
+        )
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -15,8 +15,11 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from omegaconf import OmegaConf
 
 from bayesdrive.config import ConfigError
+from bayesdrive.progress import planned_jobs, read_progress
+from bayesdrive.records import UNHASHED_KEYS
 
 NOT_A_FACTOR = ("seed",)
 DEFAULT = "(default)"
@@ -122,6 +125,80 @@ def groups(jobs: Sequence[Job]) -> dict[str, list[Job]]:
     for job in jobs:
         if job.ok:
             out.setdefault(group_label(job.factors), []).append(job)
+    return out
+
+
+def _flat(node: Any, prefix: str = "") -> dict[str, Any]:
+    """A nested mapping as {"a.b.c": leaf}."""
+    if not isinstance(node, dict) or not node:
+        return {prefix.rstrip("."): node}
+    out: dict[str, Any] = {}
+    for key, value in node.items():
+        out |= _flat(value, f"{prefix}{key}.")
+    return out
+
+
+def differing_keys(a: Job, b: Job) -> list[str]:
+    """Config keys (as written in `.hydra/config.yaml`) whose values differ between two jobs."""
+    configs = []
+    for job in (a, b):
+        with open(job.path / ".hydra" / "config.yaml") as f:
+            config = yaml.safe_load(f) or {}
+        configs.append(_flat(config))
+    keys = sorted(set(configs[0]) | set(configs[1]))
+    return [
+        k
+        for k in keys
+        if k.split(".")[0] not in UNHASHED_KEYS
+        and configs[0].get(k, "<unset>") != configs[1].get(k, "<unset>")
+    ]
+
+
+def check_one_setting(grouped: dict[str, list[Job]]) -> None:
+    """The seeds of a group must share one config (`config_hash`): jobs of two experiments that no swept
+    factor tells apart would otherwise be pooled as seeds of one setting."""
+    for label, members in grouped.items():
+        first: dict[str, Job] = {}
+        for job in members:
+            first.setdefault(str(job.record.get("config_hash")), job)
+        if len(first) > 1:
+            a, b = list(first.values())[:2]
+            keys = differing_keys(a, b)
+            named = ", ".join(keys[:6]) + (f" and {len(keys) - 6} more" if len(keys) > 6 else "")
+            raise ConfigError(
+                f"jobs {a.path} and {b.path} (group {label}) were run with different configs, differing in "
+                f"{named or 'config_hash ' + ' vs '.join(first)}, and no swept factor tells them apart: "
+                "compare them in separate reports"
+            )
+
+
+def sweep_progress(folders: Sequence[str | Path], jobs: Sequence[Job]) -> list[dict[str, Any]]:
+    """Per training sweep folder (one with `multirun.yaml`): jobs planned, finished, started without a
+    record (running, or killed), not started. The plan comes from the sweep's `progress.json`, else from
+    its `multirun.yaml`; `ended` is whether the sweep's process said it was done (None: no progress.json).
+    """
+    out = []
+    for folder in folders:
+        for path in sorted(Path(folder).rglob("multirun.yaml"), key=_natural):
+            config = OmegaConf.load(path)
+            if config.get("task_name") == "evaluate":
+                continue
+            sweep_dir = path.parent.resolve()
+            progress = read_progress(sweep_dir)
+            planned = (progress or {}).get("planned") or planned_jobs(config)  # type: ignore[arg-type]
+            members = [j for j in jobs if sweep_dir in j.path.parents]
+            finished = sum(j.status != "missing" for j in members)
+            out.append(
+                {
+                    "dir": str(sweep_dir),
+                    "planned": planned,
+                    "finished": finished,
+                    "without_record": len(members) - finished,
+                    "not_started": None if planned is None else max(planned - len(members), 0),
+                    "missing": None if planned is None else max(planned - finished, 0),
+                    "ended": None if progress is None else bool(progress.get("finished")),
+                }
+            )
     return out
 
 

@@ -42,12 +42,28 @@ def summary_paragraph(comp: Comparison) -> str:
     counts = Counter(v["verdict"] for v in comp.verdicts)
     claims = "; ".join(_short_verdict(v) for v in comp.verdicts)
     excluded = ", ".join(f"{n} {s}" for s, n in statuses.items()) or "none"
+    sweeps = "".join(f" {sweep_sentence(s)}" for s in comp.sweeps)
     return (
         f"Compared {len(comp.jobs)} jobs from {', '.join(str(d) for d in comp.dirs)} in {len(comp.groups)} "
         f"group(s) over {', '.join(factors) or 'no swept factor'} (seeds pooled); "
-        f"{len(comp.jobs) - len(comp.excluded)} completed, excluded from the statistics: {excluded}. "
+        f"{len(comp.jobs) - len(comp.excluded)} completed, excluded from the statistics: {excluded}.{sweeps} "
         f"Verdicts: {', '.join(f'{n} {k}' for k, n in counts.items()) or 'no claims'}. {claims}."
     )
+
+
+def sweep_sentence(sweep: dict[str, Any]) -> str:
+    """How far one sweep folder got: finished of planned, and what the missing jobs are."""
+    if sweep["planned"] is None:
+        return f"Sweep {sweep['dir']}: {sweep['finished']} jobs finished (how many were planned is unknown)."
+    text = f"Sweep {sweep['dir']}: {sweep['finished']} of {sweep['planned']} planned jobs finished"
+    if sweep["missing"]:
+        text += (
+            f", {sweep['missing']} missing ({sweep['without_record']} started without a record, "
+            f"{sweep['not_started']} not started)"
+        )
+    if sweep["ended"] is False:
+        text += "; the sweep is still running (or was killed): this report covers the finished jobs only"
+    return text + "."
 
 
 def _short_verdict(v: dict[str, Any]) -> str:
@@ -57,11 +73,13 @@ def _short_verdict(v: dict[str, Any]) -> str:
 
 
 def summary_table(comp: Comparison) -> tuple[list[str], list[list[str]]]:
+    """Metrics no completed job records (e.g. ood/* without a holdout) are left out."""
     groups = list(comp.groups)
+    metrics = [m for m in comp.metrics if any(comp.summary[(g, m)]["n"] for g in groups)]
     if len(groups) <= WIDE_MAX_GROUPS:
-        return ["metric", *groups], [[m, *(cell(comp.summary[(g, m)]) for g in groups)] for m in comp.metrics]
+        return ["metric", *groups], [[m, *(cell(comp.summary[(g, m)]) for g in groups)] for m in metrics]
     return ["group", "metric", "mean +- std [95% CI] n"], [
-        [g, m, cell(comp.summary[(g, m)])] for g in groups for m in comp.metrics
+        [g, m, cell(comp.summary[(g, m)])] for g in groups for m in metrics
     ]
 
 
@@ -78,18 +96,70 @@ TEST_COLUMNS = (
     "mwu_p",
     "mwu_p_holm",
     "p_a_less_b",
+    "n_pairs",
+    "mean_diff",
+    "diff_ci_lo",
+    "diff_ci_hi",
+    "paired_t",
+    "paired_t_p",
+    "paired_t_p_holm",
+    "wilcoxon_w",
+    "wilcoxon_p",
+    "wilcoxon_p_holm",
+)
+MD_TEST_COLUMNS = (  # the Markdown table's; tests.csv has every column
+    "metric",
+    "group_a",
+    "group_b",
+    "n_a",
+    "n_b",
+    "n_pairs",
+    "welch_p",
+    "welch_p_holm",
+    "mwu_p_holm",
+    "p_a_less_b",
+    "mean_diff",
+    "paired_t_p",
+    "paired_t_p_holm",
+    "wilcoxon_p_holm",
+)
+P_HOLM = ("welch_p_holm", "mwu_p_holm", "paired_t_p_holm", "wilcoxon_p_holm")
+VERDICT_COLUMNS = (
+    "claim",
+    "metric",
+    "group_a",
+    "group_b",
+    "stratum",
+    "n_a",
+    "n_b",
+    "n_pairs",
+    "mean_diff",
+    "diff_ci_lo",
+    "diff_ci_hi",
+    "paired_t_p_holm",
+    "wilcoxon_p_holm",
+    "welch_p_holm",
+    "mwu_p_holm",
+    "p_a_less_b",
+    "p_holm",
+    "test",
+    "mde",
+    "mde_family",
+    "family_size",
+    "verdict",
+    "text",
 )
 
 
 def test_table(comp: Comparison) -> tuple[list[str], list[list[str]], str]:
-    rows = [t for t in comp.tests if math.isfinite(t["welch_p"]) or math.isfinite(t["mwu_p"])]
+    rows = [t for t in comp.tests if any(math.isfinite(t[k]) for k in P_HOLM)]
     note = ""
     if len(rows) > MD_MAX_TESTS:
-        rows = [t for t in rows if min(t["welch_p_holm"], t["mwu_p_holm"]) < 0.05]
+        rows = [t for t in rows if any(t[k] < 0.05 for k in P_HOLM)]  # NaN compares False
         note = (
             f"Only the {len(rows)} tests with p_holm < 0.05 are shown; tests.csv has all {len(comp.tests)}."
         )
-    return list(TEST_COLUMNS), [[fmt(t[c]) for c in TEST_COLUMNS] for t in rows], note
+    return list(MD_TEST_COLUMNS), [[fmt(t[c]) for c in MD_TEST_COLUMNS] for t in rows], note
 
 
 def job_rows(comp: Comparison) -> list[list[str]]:
@@ -105,9 +175,59 @@ def job_rows(comp: Comparison) -> list[list[str]]:
     ]
 
 
+def verdict_table(comp: Comparison) -> tuple[list[str], list[list[str]]]:
+    header = [
+        "metric",
+        "a",
+        "b",
+        "stratum",
+        "n pairs",
+        "difference a - b [95% CI]",
+        "paired t",
+        "Wilcoxon",
+        "Welch",
+        "Mann-Whitney",
+        "decided by",
+        "detectable (alpha 0.05 / family)",
+        "verdict",
+    ]
+    rows = [
+        [
+            v["metric"],
+            v["group_a"],
+            v["group_b"],
+            v["stratum"],
+            fmt(v["n_pairs"]),
+            f"{fmt(v['mean_diff'], 3)} [{fmt(v['diff_ci_lo'], 3)}, {fmt(v['diff_ci_hi'], 3)}]",
+            *(fmt(v[k], 3) for k in ("paired_t_p_holm", "wilcoxon_p_holm", "welch_p_holm", "mwu_p_holm")),
+            v["test"],
+            f"{fmt(v['mde'], 3)} / {fmt(v['mde_family'], 3)}",
+            v["verdict"],
+        ]
+        for v in comp.verdicts
+        if "group_a" in v
+    ]
+    return header, rows
+
+
+VERDICT_NOTE = (
+    "p-values are p_holm, Holm-corrected over every test of that kind in this report. The verdict rests "
+    "on the paired t test of the per-seed differences where the two arms share 2 or more seeds (seed s of "
+    "both arms has the same initial weights, data order and augmentation draws), Wilcoxon where t is "
+    "undefined, else on Welch (Mann-Whitney where Welch is undefined); claims against a reference value "
+    "use the one-sample t and Wilcoxon tests of the group. Detectable: the true difference the deciding "
+    "design finds with 80% power given the observed spread, at alpha 0.05 and at the family's alpha / m. "
+    "Mean uncertainty error: the verdict uses its robust form test/mue_median (median over frames); the "
+    "paper's definition test/mue (mean over frames) is reported beside it."
+)
+
+
 def blocks(comp: Comparison, figures: list[tuple[str, str]], stamp_: dict[str, Any]) -> list[Block]:
     out: list[Block] = [("h1", "Comparison report"), ("p", summary_paragraph(comp)), ("h2", "Verdicts")]
     out.append(("list", [v["text"] for v in comp.verdicts] or ["No claims apply to this sweep."]))
+    header, rows = verdict_table(comp)
+    if rows:
+        out += [("p", VERDICT_NOTE), ("table", (header, rows))]
     out += [
         ("h2", "Summary per group"),
         ("p", "Mean +- standard deviation over seeds, [95% bootstrap CI of the mean], n completed seeds."),
@@ -118,8 +238,10 @@ def blocks(comp: Comparison, figures: list[tuple[str, str]], stamp_: dict[str, A
         ("h2", "Pairwise tests"),
         (
             "p",
-            "Welch t and Mann-Whitney U (two-sided); p_holm: Holm-corrected over every test of that kind in "
-            "this report; p_a_less_b = P(A < B), the Mann-Whitney effect size. " + note,
+            "Welch t and Mann-Whitney U (two-sided), and paired by seed: paired t and Wilcoxon signed-rank "
+            "on the per-seed differences a - b (mean_diff, its 95% bootstrap CI, n_pairs); rows against a "
+            "reference value hold one-sample tests in the paired columns. p_holm: Holm-corrected over every "
+            "test of that kind in this report; p_a_less_b = P(A < B), the Mann-Whitney effect size. " + note,
         ),
         ("table", (header, rows)),
     ]
@@ -222,24 +344,8 @@ def write_tables(comp: Comparison, out: Path) -> None:
     _write_csv(out / "jobs.csv", ["job", "status", "seed", "overrides", "error"], job_rows(comp))
     _write_csv(
         out / "verdicts.csv",
-        ["claim", "metric", "group_a", "group_b", "stratum", "p_holm", "test", "verdict", "text"],
-        [
-            [
-                v.get(k, "")
-                for k in (
-                    "claim",
-                    "metric",
-                    "group_a",
-                    "group_b",
-                    "stratum",
-                    "p_holm",
-                    "test",
-                    "verdict",
-                    "text",
-                )
-            ]
-            for v in comp.verdicts
-        ],
+        list(VERDICT_COLUMNS),
+        [[v.get(k, "") for k in VERDICT_COLUMNS] for v in comp.verdicts],
     )
     header, rows = summary_table(comp)
     (out / "summary.md").write_text(_md_table(header, rows) + "\n")
