@@ -22,6 +22,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 from numpy.typing import ArrayLike  # noqa: E402
 from scipy import stats  # noqa: E402
 
@@ -194,11 +195,18 @@ def _plot_band(ax: Axes, x: np.ndarray, values: np.ndarray, label: str, color: s
     ax.fill_between(x, lo, hi, color=color, alpha=0.2, linewidth=0)
 
 
-def loss_curves(groups: Mapping[str, Mapping[str, Any]], title: str = "", log_y: bool = True) -> Figure:
+def loss_curves(
+    groups: Mapping[str, Mapping[str, Any]],
+    title: str = "",
+    log_y: bool = True,
+    zero_level: float | None = None,
+) -> Figure:
     """Train (dashed) and val (solid) loss per epoch, mean and 95% CI band over seeds (Fig. 3 left).
 
     `groups`: label -> {"train_loss": runs, "val_loss": runs}, where runs is one curve or a sequence of
     per-seed curves (ragged allowed: runs that stopped early count only for the epochs they have).
+    `zero_level`: the val MSE of predicting zero curvature, drawn as a reference line: a curve on it
+    learned nothing.
     """
     fig, ax = new_figure()
     for i, (label, curves) in enumerate(groups.items()):
@@ -210,6 +218,9 @@ def loss_curves(groups: Mapping[str, Mapping[str, Any]], title: str = "", log_y:
             if values.size:
                 x = np.arange(1, values.shape[1] + 1)
                 _plot_band(ax, x, values, f"{label} {name}".strip(), f"C{i}", ls)
+    if zero_level is not None and np.isfinite(zero_level) and zero_level > 0:
+        ax.axhline(zero_level, color="black", lw=0.8, ls=":", label="predict zero (val)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set(xlabel="epoch", ylabel="MSE loss (1/m$^2$)", title=title or "Loss curves")
     if log_y:
         ax.set_yscale("log")

@@ -63,10 +63,17 @@ def loss_figure(comp: Comparison, w: _Writer) -> None:
         }
         for g, jobs in _shown(comp).items()
     }
+    zero = [j.value("baselines/val/rmse_zero") ** 2 for jobs in _shown(comp).values() for j in jobs]
+    zero = [z for z in zero if math.isfinite(z)]
     w.save(
-        figures.loss_curves(groups, title="Loss: train (dashed), val; mean, 95% CI"),
+        figures.loss_curves(
+            groups,
+            title="Loss: train (dashed), val; mean, 95% CI",
+            zero_level=float(np.median(zero)) if zero else None,
+        ),
         "loss_curves.png",
-        "(a) Train and validation loss per epoch, mean and 95% CI band over seeds.",
+        "(a) Train and validation loss per epoch, mean and 95% CI band over seeds; dotted: the validation "
+        "loss of predicting zero curvature (median over jobs).",
     )
 
 
