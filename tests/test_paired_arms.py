@@ -17,7 +17,7 @@ AUGMENTED = (
     "data.batch_size=16",
     "data.source.train_drives=1",
     "data.source.frames_per_drive=48",  # drives long enough for several curvatures
-    "dropout.warmup_epochs=0",  # the curriculum's noise-free epochs would make the arms train alike
+    "dropout.warmup_steps=0",  # the curriculum's noise-free steps would make the arms train alike
     "+data.augment._target_=bayesdrive.data.augment.Augment",
 )
 

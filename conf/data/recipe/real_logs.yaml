@@ -3,3 +3,5 @@
 # roads"): pulled in by every log source; command-line values still win (trainer.max_epochs=...).
 trainer:
   max_epochs: 20
+mc:
+  recalibration: tau   # the raw MC intervals are too narrow on recorded logs (docs/EXPERIMENTS.md, calibration)

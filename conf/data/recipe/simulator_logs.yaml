@@ -3,3 +3,5 @@
 # shared 8,036-frame sample under 10 minutes on a 2-core CPU.
 trainer:
   max_epochs: 10
+mc:
+  recalibration: tau   # the raw MC intervals are too narrow on recorded logs (docs/EXPERIMENTS.md, calibration)
