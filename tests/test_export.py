@@ -16,6 +16,7 @@ import bayesdrive.config  # noqa: F401  (registers the train schema the composed
 from bayesdrive.checkpoints import load_module
 from bayesdrive.config import ConfigError
 from bayesdrive.export import export, export_checkpoint, predictor
+from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.sampling import mc_samples
 from conftest import compose_config
 
@@ -32,7 +33,7 @@ def checkpoint(make_config, tmp_path: Path):
         torch.manual_seed(0)
         module = instantiate(cfg.model)
         module.set_label_statistics(0.0, 0.02)
-        module.tau_inv = 1e-5
+        module.recalibration = Recalibration("tau", tau_inv=1e-5)
         module.run_config = OmegaConf.to_container(cfg, resolve=True)
         state = {"state_dict": module.state_dict()}
         module.on_save_checkpoint(state)
