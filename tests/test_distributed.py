@@ -20,6 +20,7 @@ from omegaconf import OmegaConf, open_dict
 import bayesdrive.config  # noqa: F401  (registers the schema the configs extend)
 from bayesdrive import distributed
 from bayesdrive.distributed import HydraDDPStrategy, JobLauncher
+from bayesdrive.training import trainer_precision
 
 ROOT = Path(__file__).resolve().parents[1]
 APP = ROOT / "train.py"
@@ -60,14 +61,17 @@ def _assert_metrics_equal(a: dict, b: dict, rtol: float = 1e-5) -> None:
 # ---- configs ---------------------------------------------------------------------------------------------
 def test_ddp_cpu_builds_a_two_process_gloo_trainer(make_config) -> None:
     cfg = make_config("trainer=ddp_cpu")
-    trainer = hydra.utils.instantiate(cfg.trainer, logger=False, enable_checkpointing=False)
+    precision = trainer_precision(cfg.trainer.precision, cfg.trainer.accelerator)
+    trainer = hydra.utils.instantiate(
+        cfg.trainer, logger=False, enable_checkpointing=False, precision=precision
+    )
     assert isinstance(trainer.strategy, HydraDDPStrategy)
     assert trainer.strategy.process_group_backend == "gloo"
     assert (trainer.world_size, trainer.num_devices, trainer.num_nodes) == (2, 2, 1)
     assert type(trainer.strategy.launcher) is JobLauncher
 
 
-@pytest.mark.parametrize(("choice", "devices", "precision"), [("ddp", 2, "32-true"), ("dgx", 8, "16-mixed")])
+@pytest.mark.parametrize(("choice", "devices", "precision"), [("ddp", 2, "auto"), ("dgx", 8, "16-mixed")])
 def test_gpu_trainer_configs_resolve(make_config, choice: str, devices: int, precision: str) -> None:
     """No GPU here: check the resolved values and build the strategy object on its own."""
     trainer = make_config(f"trainer={choice}", "trainer.num_nodes=2").trainer
