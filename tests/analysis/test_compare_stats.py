@@ -93,5 +93,9 @@ def test_detectable_difference_against_a_hand_computation() -> None:
     # Welch with equal groups: se = sd sqrt(2 / n), df = 2 (n - 1)
     welch = stats.mde_welch(1.0, 10, 1.0, 10)
     assert welch == pytest.approx((sps.t.ppf(0.975, 18) + sps.t.ppf(0.8, 18)) * math.sqrt(0.2), rel=3e-3)
+    # 3 seeds at the alpha of a 435-test family: far past the critical value, still power 0.8
+    alpha, few = 0.05 / 435, stats.mde_paired(1.0, 3, alpha=0.05 / 435)
+    crit = sps.t.ppf(1 - alpha / 2, 2)
+    assert few > 50 and sps.nct.sf(crit, 2, few * math.sqrt(3)) == pytest.approx(0.8, abs=1e-6)
     assert math.isnan(stats.mde_paired(1.0, 1)) and math.isnan(stats.mde_paired(0.0, 5))
     assert math.isnan(stats.mde_welch(1.0, 1, 1.0, 5))

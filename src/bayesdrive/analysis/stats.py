@@ -144,7 +144,12 @@ def _detectable(se: float, df: float, alpha: float, power: float) -> float:
     def shortfall(nc: float) -> float:  # the far tail underflows to NaN for large nc: it is 0 there
         return float(stats.nct.sf(crit, df, nc) + np.nan_to_num(stats.nct.sf(crit, df, -nc)) - power)
 
-    return float(optimize.brentq(shortfall, 0.0, crit + 40.0) * se)
+    hi = crit + 10.0
+    while shortfall(hi) < 0:  # few degrees of freedom at a small alpha need a noncentrality far past crit
+        hi *= 4
+        if hi > 1e9:
+            return math.nan
+    return float(optimize.brentq(shortfall, 0.0, hi) * se)
 
 
 def mde_paired(sd_diff: float, n: int, alpha: float = ALPHA, power: float = POWER) -> float:
