@@ -301,6 +301,8 @@ def _verdict(
         f"{_fmt(diff)} [95% CI {_fmt(row['diff_ci_lo'])}, {_fmt(row['diff_ci_hi'])}]; "
         f"p_holm: {p_text}; decided by {name}: {verdict}.{beside}"
     )
+    if verdict.startswith("not tested"):  # nothing was measured: no numbers to show
+        name, text = "-", f"{claim.text}{f' [{stratum}]' if stratum else ''}: {verdict}."
     return {
         "claim": claim.text,
         "metric": claim.metric,
