@@ -31,6 +31,7 @@ from bayesdrive.control import blend, human_share
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.data.cache import cache_key
 from bayesdrive.metrics import split_metrics
+from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
 from bayesdrive.records import atomic_write_json, read_record
 from bayesdrive.sampling import mc_samples
@@ -198,12 +199,12 @@ def _atomic_save(path: Path, array: np.ndarray) -> None:
 
 
 # ---- metrics over T and kappa -------------------------------------------------------------------
-def prefix_metrics(draw: Draw, grid: Sequence[int], tau_inv: float) -> dict[str, list[float | None]]:
-    """Metric name -> values over `grid`, each from the first t samples (population variance + tau)."""
+def prefix_metrics(draw: Draw, grid: Sequence[int], recal: Recalibration) -> dict[str, list[float | None]]:
+    """Metric name -> values over `grid`, from the first t samples (population variance, recalibrated)."""
     columns: dict[str, list[float | None]] = {}
     for t in grid:
         s = draw.samples[: min(t, len(draw.samples))]
-        metrics = split_metrics(draw.target, s.mean(0), s.var(0) + tau_inv)
+        metrics = split_metrics(draw.target, s.mean(0), recal.variance(s.var(0)))
         for key, value in metrics.items():
             columns.setdefault(key, []).append(value)
     return columns
@@ -222,9 +223,11 @@ def simulated_human(draw: Draw, noise_std: float, reaction_s: float, seed: int) 
     return u_human
 
 
-def kappa_curve(draw: Draw, kappas: Sequence[float], u_human: np.ndarray, tau_inv: float) -> dict[str, Any]:
+def kappa_curve(
+    draw: Draw, kappas: Sequence[float], u_human: np.ndarray, recal: Recalibration
+) -> dict[str, Any]:
     """Blended-command RMSE and mean human share per kappa, with the network-only and human-only RMSE."""
-    mean, var = draw.samples.mean(0), draw.samples.var(0) + tau_inv
+    mean, var = draw.samples.mean(0), recal.variance(draw.samples.var(0))
 
     def rmse(u: np.ndarray) -> float:
         return float(np.sqrt(np.mean((u - draw.target) ** 2)))
@@ -252,8 +255,8 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "run_seed": run.get("seed"),
         "samples_drawn": int(draw.samples.shape[0]),
         "tau_inv": module.tau_inv,
-        "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, module.tau_inv)},
-        "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, module.tau_inv),
+        "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, module.recalibration)},
+        "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, module.recalibration),
     }
 
 

@@ -39,11 +39,18 @@ def _noise_code(noise: StochasticDropout | None) -> tuple[int, bool, float]:
 class MCPredictor(nn.Module):
     """(B, C, H, W) frames normalised to [-1, 1] -> (mean, var), each (B,), in 1/m.
 
-    `var` is the population variance of the T passes plus the fitted homoscedastic `tau_inv`, as
-    `SteeringModule.predict_step` reports it.
+    `var` is the population variance of the T passes under the run's recalibration (`var_scale` x var +
+    `tau_inv`), as `SteeringModule.predict_step` reports it.
     """
 
-    def __init__(self, net: nn.Module, samples: int, label_scale: float = 1.0, tau_inv: float = 0.0) -> None:
+    def __init__(
+        self,
+        net: nn.Module,
+        samples: int,
+        label_scale: float = 1.0,
+        tau_inv: float = 0.0,
+        var_scale: float = 1.0,
+    ) -> None:
         super().__init__()
         layout = parse_layers(net)
         if layout is None:
@@ -68,7 +75,7 @@ class MCPredictor(nn.Module):
         self.register_buffer("conv2_bias", _bias(conv2))
         self.conv2_geometry = (list(conv2.stride), list(conv2.padding), list(conv2.dilation))
         self.label_scale = float(label_scale)
-        self.tau_inv = float(tau_inv)
+        self.tau_inv, self.var_scale = float(tau_inv), float(var_scale)
         self.eval()
 
     def _multiplier(self, ref: torch.Tensor, i: int) -> torch.Tensor:
@@ -121,7 +128,7 @@ class MCPredictor(nn.Module):
             i += 1
         s = a.reshape(-1, self.samples) * self.label_scale
         mean = s.mean(dim=1)
-        var = (s - mean.unsqueeze(1)).pow(2).mean(dim=1) + self.tau_inv
+        var = (s - mean.unsqueeze(1)).pow(2).mean(dim=1) * self.var_scale + self.tau_inv
         return mean, var
 
 
@@ -132,9 +139,10 @@ def _bias(conv: nn.Conv2d) -> torch.Tensor:
 
 
 def predictor(module: nn.Module, samples: int | None = None) -> MCPredictor:
-    """The MC predictor of a trained SteeringModule, with its label scale and fitted tau_inv."""
+    """The MC predictor of a trained SteeringModule, with its label scale and fitted variance map."""
     t = int(samples if samples is not None else module.mc["samples"])
-    return MCPredictor(module.net, t, float(module.label_scale), float(module.tau_inv))
+    recal = module.recalibration
+    return MCPredictor(module.net, t, float(module.label_scale), recal.tau_inv, recal.var_scale)
 
 
 def export(model: MCPredictor, path: str | os.PathLike, fmt: str, opset: int = 17) -> Path:

@@ -12,6 +12,7 @@ from bayesdrive.control.perception import NetworkPerception, OraclePerception
 from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
 from bayesdrive.data.vehicle import Vehicle
+from bayesdrive.metrics.recalibration import Recalibration
 
 ROAD_SEED = 3  # a road that curves both ways in its first 200 m
 
@@ -23,6 +24,7 @@ class BrokenModule(torch.nn.Module):
         super().__init__()
         self.mc: dict[str, Any] = {"samples": 1}
         self.register_buffer("label_scale", torch.tensor(0.02))
+        self.recalibration = Recalibration()  # the raw variance
 
     def predictive(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return torch.full((len(x),), 0.05), torch.full((len(x),), 1e-2)

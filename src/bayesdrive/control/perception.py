@@ -76,7 +76,7 @@ class OraclePerception:
 
 
 class NetworkPerception:
-    """MC-dropout predictive of a trained module: T = `samples` passes per frame, variance + tau_inv."""
+    """MC-dropout predictive of a trained module: T = `samples` passes per frame, variance as recalibrated."""
 
     def __init__(self, module: torch.nn.Module, samples: int, batch: int = 256, color: str = "rgb") -> None:
         if samples < 1:
@@ -86,7 +86,7 @@ class NetworkPerception:
         self.module.mc["samples"] = int(samples)
         self.batch = batch
         self.label_scale = float(module.label_scale)
-        self.tau_inv = float(getattr(module, "tau_inv", 0.0))
+        self.recalibration = module.recalibration  # the variance map fitted on the run's validation split
 
     def reset(self, seed: int, dt: float) -> None:
         torch.manual_seed(derived_seed(seed, "drive-mc"))
@@ -100,4 +100,4 @@ class NetworkPerception:
             mean, var = self.module.predictive(to_tensor(frames[start : start + self.batch], self.color))
             means.append(mean.double().numpy())
             variances.append(var.double().numpy())
-        return np.concatenate(means), np.concatenate(variances) + self.tau_inv
+        return np.concatenate(means), self.recalibration.variance(np.concatenate(variances))
