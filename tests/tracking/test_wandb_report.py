@@ -51,6 +51,12 @@ def test_markdown_and_csv_tables_parse(report_dir: Path) -> None:
     )
 
 
+def test_a_column_mixing_numbers_and_placeholders_stays_text() -> None:
+    text = "| metric | Wilcoxon | n |\n|---|---|---|\n| rmse | - | 3 |\n| nll | 0.25 | 3 |\n"
+    (columns, rows), *_ = markdown_tables(text)
+    assert rows == [["rmse", "-", 3], ["nll", "0.25", 3]]  # one type per column, as a wandb Table needs
+
+
 def test_report_is_logged_as_an_analysis_run(report_dir: Path, monkeypatch, tmp_path: Path) -> None:
     monkeypatch.setenv("WANDB_MODE", "offline")
     for var in ("WANDB_CACHE_DIR", "WANDB_DATA_DIR", "WANDB_CONFIG_DIR"):

@@ -35,7 +35,7 @@ def csv_table(path: Path) -> tuple[list[str], list[list[Any]]]:
         rows = list(csv.reader(f))
     if not rows:
         return [], []
-    return rows[0], [[_number(c) for c in row] for row in rows[1:]]
+    return rows[0], _parsed(rows[1:])
 
 
 def markdown_tables(text: str) -> Iterator[tuple[list[str], list[list[Any]]]]:
@@ -47,8 +47,21 @@ def markdown_tables(text: str) -> Iterator[tuple[list[str], list[list[Any]]]]:
             continue
         if len(block) >= 2 and set(block[1].replace("|", "").strip()) <= set("-: "):
             cells = [[c.strip() for c in row.strip("|").split("|")] for row in block]
-            yield cells[0], [[_number(c) for c in row] for row in cells[2:]]
+            yield cells[0], _parsed(cells[2:])
         block = []
+
+
+def _parsed(rows: list[list[str]]) -> list[list[Any]]:
+    """Numbers parsed, column by column: a column whose cells are not all numbers (a "-" for a missing
+    p-value beside numbers) stays text, since a wandb Table column holds one type."""
+    parsed = [[_number(c) for c in row] for row in rows]
+    for j in range(max((len(r) for r in rows), default=0)):
+        column = [r[j] for r in parsed if j < len(r)]
+        if any(isinstance(v, str) for v in column) and any(not isinstance(v, str) for v in column):
+            for raw, row in zip(rows, parsed, strict=True):
+                if j < len(row):
+                    row[j] = raw[j]
+    return parsed
 
 
 def _key(path: Path, root: Path) -> str:
