@@ -1,13 +1,18 @@
 # Main config of `python evaluate.py ckpt=...`: T and kappa curves of trained checkpoints, no retraining.
+# On logs a checkpoint never saw: `python evaluate.py ckpt=RUN data=udacity_ch2 data.root=OTHER split=all`
+# (their metrics, and the variance's AUROC for them against the checkpoint's own test frames).
 defaults:
   - paths: default
   - hydra: default
+  - vehicle: generic   # of the other logs' labels; a data config may override it (udacity_ch2 -> mkz)
+  - data: null         # null: the checkpoint's own data and split
   - _self_
 
 task_name: evaluate
 # A .ckpt file, a training job dir (its best checkpoint) or a sweep dir (every completed job in it).
 ckpt: ???
-split: test          # val | test
+split: test          # val | test | all (every frame; with data= only)
+preprocess: checkpoint  # with data=: crop rows of the checkpoint (same camera) | data (another camera)
 seed: 0              # seeds the MC masks (with split, batch and block) and the simulated human
 
 mc:

@@ -109,7 +109,7 @@ def test_outputs_and_checkpoint_discovery(job: Path, tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("split=train", "split must be val or test"),
+        ("split=train", "split must be val, test or all"),
         ("mc.samples=0", "mc.samples must be >= 1"),
         ("kappa=[1,-2]", "kappa must be a list of values >= 0"),
     ],

@@ -22,7 +22,7 @@ from typing import Any
 import hydra
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from bayesdrive.analysis.figures import metric_curve
 from bayesdrive.checkpoints import load_module
@@ -30,7 +30,10 @@ from bayesdrive.config import ConfigError
 from bayesdrive.control import blend, human_share
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.data.cache import cache_key
+from bayesdrive.data.logsource import LogSource, decode
+from bayesdrive.data.preprocess import BadFrame
 from bayesdrive.metrics import split_metrics
+from bayesdrive.metrics.conditions import ood_summary
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
 from bayesdrive.records import atomic_write_json, read_record
@@ -59,7 +62,12 @@ def validate(cfg: DictConfig) -> None:
         if not ok:
             raise ConfigError(f"{key} must be {allowed}, got {value!r}")
 
-    check(cfg.split in ("val", "test"), "split", "val or test", cfg.split)
+    check(cfg.split in ("val", "test", "all"), "split", "val, test or all", cfg.split)
+    if cfg.split == "all" and cfg.get("data") is None:
+        raise ConfigError(
+            "split=all needs data=<source> data.root=<logs> (the checkpoint's own logs hold its training)"
+        )
+    check(cfg.preprocess in ("checkpoint", "data"), "preprocess", "checkpoint or data", cfg.preprocess)
     for key in ("samples", "block", "chunk"):
         check(int(cfg.mc[key]) >= 1, f"mc.{key}", ">= 1", cfg.mc[key])
     check(all(int(t) >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
@@ -113,11 +121,56 @@ def file_digest(path: Path) -> str:
     return h.hexdigest()[:16]
 
 
-def build_datamodule(module: SteeringModule, cache_dir: str) -> Any:
-    """The training run's datamodule, with frames read from this machine's cache."""
-    data = OmegaConf.create(module.run_config["data"])  # type: ignore[index]
-    data.cache_dir = cache_dir
-    return hydra.utils.instantiate(data)
+def checkpoint_data(module: SteeringModule, cfg: DictConfig) -> dict[str, Any]:
+    """The training run's data config, with frames read from this machine's cache."""
+    data = dict(module.run_config["data"])  # type: ignore[index]
+    return data | {"cache_dir": str(cfg.paths.cache_dir)}
+
+
+def other_logs_data(module: SteeringModule, cfg: DictConfig) -> dict[str, Any]:
+    """`data=` of logs the checkpoint never saw: their reader and labels, the checkpoint's network input.
+
+    The frame shape and colour space are always the checkpoint's; the crop rows too (the same camera),
+    unless `preprocess=data` takes them from `data=` (another camera).
+    """
+    own = module.run_config["data"]  # type: ignore[index]
+    cfg = cfg.copy()
+    with open_dict(cfg):
+        cfg.data.image_shape = list(own["image_shape"])
+        cfg.data.color = own.get("color", "rgb")
+        for key, off in (
+            ("augment", None),
+            ("rebalance", False),
+            ("holdout", None),
+            ("label_smoothing_s", 0.0),
+        ):
+            cfg.data[key] = off
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    assert isinstance(data, dict)
+    crop = own.get("source", {}).get("preprocess")
+    if crop and cfg.preprocess == "checkpoint" and "preprocess" in data.get("source", {}):
+        data["source"]["preprocess"] = dict(crop)
+    return data
+
+
+def check_frames_feed(datamodule: Any, ckpt: Path, data: dict[str, Any]) -> None:
+    """One line naming both shapes when the logs' first frame cannot become the checkpoint's input."""
+    source = datamodule.source
+    if not isinstance(source, LogSource):
+        return
+    table = source.reader.read()
+    if not table.refs:
+        return  # the source's own error says the log is empty
+    image = decode(table.refs[0])
+    try:
+        source.preprocess(image)
+    except BadFrame as err:
+        p = source.preprocess
+        raise ConfigError(
+            f"data.root={data.get('root')}: its frames ({'x'.join(map(str, image.shape))} HxWxC) cannot "
+            f"feed checkpoint {ckpt} (frames cropped by top {p.crop_top} + bottom {p.crop_bottom} rows "
+            f"to {p.height}x{p.width}x3, {data.get('color', 'rgb')}): {err}"
+        ) from err
 
 
 def draw_blocks(
@@ -143,10 +196,11 @@ def draw_blocks(
 
 
 def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray]]:
-    loader = getattr(datamodule, f"{split}_dataloader")()
-    frames = datamodule.frames
     index = np.asarray(datamodule.dataset(split).indices)
-    return loader, {
+    if not len(index):
+        raise ConfigError(f"split {split!r} has no frames in this data source (split=all takes every frame)")
+    frames = datamodule.frames
+    return datamodule.eval_dataloader(split), {
         "index": index,
         "target": np.asarray(frames.labels[index], dtype=np.float64),
         "drive": np.asarray(frames.drive[index]),
@@ -154,20 +208,20 @@ def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray
     }
 
 
-def cached_draw(module: SteeringModule, ckpt: Path, cfg: DictConfig) -> Draw:
-    """At least `mc.samples` samples of the checkpoint on `cfg.split`, from the cache where it has them."""
-    datamodule = build_datamodule(module, str(cfg.paths.cache_dir))
-    datamodule.setup()
-    loader, frames = split_frames(datamodule, cfg.split)
+def cached_draw(
+    module: SteeringModule, ckpt: Path, cfg: DictConfig, data: dict[str, Any], split: str
+) -> Draw:
+    """At least `mc.samples` samples of the checkpoint on `split` of `data`, from the cache if it has them."""
+    datamodule = hydra.utils.instantiate(OmegaConf.create(data))
+    loader, frames = split_frames(datamodule, split)
     stochastic = getattr(module.net, "stochastic", True)  # a deterministic net needs one pass
     block, wanted = (int(cfg.mc.block), int(cfg.mc.samples)) if stochastic else (1, 1)
     n_blocks = math.ceil(wanted / block)
-    data = {k: v for k, v in module.run_config["data"].items() if k != "cache_dir"}  # type: ignore[index]
     spec = {
         "version": SAMPLES_VERSION,
         "checkpoint": file_digest(ckpt),
-        "data": data,
-        "split": cfg.split,
+        "data": {k: v for k, v in data.items() if k != "cache_dir"},
+        "split": split,
         "seed": int(cfg.seed),
         "block": block,
         "chunk": int(cfg.mc.chunk),
@@ -175,7 +229,7 @@ def cached_draw(module: SteeringModule, ckpt: Path, cfg: DictConfig) -> Draw:
         "channels_last": bool(cfg.mc.channels_last),
     }
     if not cfg.mc.cache:
-        samples = draw_blocks(module, loader, range(n_blocks), block, cfg.seed, cfg.split, cfg.mc)
+        samples = draw_blocks(module, loader, range(n_blocks), block, cfg.seed, split, cfg.mc)
         return Draw(samples=samples, **frames)
     root = Path(cfg.paths.cache_dir) / "mc-samples"
     root.mkdir(parents=True, exist_ok=True)
@@ -185,7 +239,7 @@ def cached_draw(module: SteeringModule, ckpt: Path, cfg: DictConfig) -> Draw:
         samples = np.load(entry) if entry.exists() else np.zeros((0, len(frames["index"])))
         have = samples.shape[0] // block
         if have < n_blocks:
-            extra = draw_blocks(module, loader, range(have, n_blocks), block, cfg.seed, cfg.split, cfg.mc)
+            extra = draw_blocks(module, loader, range(have, n_blocks), block, cfg.seed, split, cfg.mc)
             samples = np.concatenate([samples[: have * block], extra], axis=0)
             _atomic_save(entry, samples)
     return Draw(samples=samples, **frames)
@@ -243,7 +297,11 @@ def kappa_curve(
 
 def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     module = load_module(ckpt)
-    draw = cached_draw(module, ckpt, cfg)
+    own = checkpoint_data(module, cfg)
+    data = own if cfg.get("data") is None else other_logs_data(module, cfg)
+    if data is not own:
+        check_frames_feed(hydra.utils.instantiate(OmegaConf.create(data)), ckpt, data)
+    draw = cached_draw(module, ckpt, cfg, data, str(cfg.split))
     grid = t_grid(cfg.mc.t_grid, int(cfg.mc.samples))
     run = module.run_config or {}
     job = job_dir_of(ckpt)
@@ -253,11 +311,26 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "job_dir": str(job) if job else None,
         "dropout": run.get("dropout", {}).get("kind"),
         "run_seed": run.get("seed"),
+        "data": None if data is own else {"source": data["source"].get("name"), "root": data.get("root")},
         "samples_drawn": int(draw.samples.shape[0]),
         "tau_inv": module.tau_inv,
+        "rmse_zero": float(np.sqrt(np.mean(draw.target**2))),
         "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, module.recalibration)},
         "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, module.recalibration),
+        "ood": None if data is own else novelty(draw, cached_draw(module, ckpt, cfg, own, "test"), module),
     }
+
+
+def novelty(other: Draw, own_test: Draw, module: SteeringModule) -> dict[str, Any]:
+    """Does the network know it is somewhere new? The variance's AUROC for these frames vs its own test."""
+    parts = [own_test, other]
+    arrays = {
+        "index": np.arange(sum(len(d.target) for d in parts)),
+        "target": np.concatenate([d.target for d in parts]),
+        "mean": np.concatenate([d.samples.mean(0) for d in parts]),
+        "var": np.concatenate([module.recalibration.variance(d.samples.var(0)) for d in parts]),
+    }
+    return ood_summary(arrays, np.repeat([False, True], [len(own_test.target), len(other.target)]))
 
 
 def evaluate(cfg: DictConfig) -> dict[str, Any]:

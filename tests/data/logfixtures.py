@@ -82,11 +82,11 @@ def write_ch2_interpolated(root: Path, n: int = 30) -> Path:
     return root
 
 
-def write_ch2_evaluation(root: Path, n: int = 30) -> Path:
+def write_ch2_evaluation(root: Path, n: int = 30, size: tuple[int, int] = (64, 48)) -> Path:
     lines = ["frame_id,steering_angle,public"]
     for i in range(n):
         stamp = 1479425441182877835 + i * 500_000_000
-        write_jpeg(root / "center" / f"{stamp}.jpg", 64, 48, seed=i)
+        write_jpeg(root / "center" / f"{stamp}.jpg", *size, seed=i)
         lines.append(f"{stamp},{-0.05 * i:.4f},{i % 2}")
     (root / "CH2_final_evaluation.csv").write_text("\n".join(lines) + "\n")
     return root

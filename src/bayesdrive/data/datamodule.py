@@ -137,8 +137,18 @@ class DrivingDataModule(pl.LightningDataModule):
         to_color(np.zeros((1, 1, 3), np.uint8), color)  # rejects an unknown colour space now
 
     def setup(self, stage: str | None = None) -> None:
+        frames = self.load_frames()
+        for split in SPLITS:
+            if not len(frames.indices(split)):
+                raise DataError(
+                    f"data split {split!r} is empty ({len(frames.labels)} frames, "
+                    f"{len(np.unique(frames.drive))} drives): adjust the split ratios or block_s"
+                )
+
+    def load_frames(self) -> FrameSet:
+        """The source's frames, checked against the network input (splits may be empty)."""
         if self.frames is not None:
-            return
+            return self.frames
         frames = self.source.load(self.cache_dir)
         shape = frames.frames.shape[1:]
         if (shape[2], shape[0], shape[1]) != self.image_shape:
@@ -147,15 +157,10 @@ class DrivingDataModule(pl.LightningDataModule):
                 f"frames of {shape[0]}x{shape[1]}x{shape[2]} (HxWxC)"
             )
         self.heldout = self._hold_out(frames)
-        for split in SPLITS:
-            if not len(frames.indices(split)):
-                raise DataError(
-                    f"data split {split!r} is empty ({len(frames.labels)} frames, "
-                    f"{len(np.unique(frames.drive))} drives): adjust the split ratios or block_s"
-                )
         if self.label_smoothing_s > 0:
             frames.labels = smoothed_training_labels(frames, self.label_smoothing_s)
         self.frames = frames
+        return frames
 
     def _hold_out(self, frames: FrameSet) -> np.ndarray:
         mask = np.zeros(len(frames.labels), dtype=bool)
@@ -171,11 +176,15 @@ class DrivingDataModule(pl.LightningDataModule):
         return mask
 
     def dataset(self, split: str, train: bool = False) -> FrameDataset:
-        self.setup()
-        assert self.frames is not None
-        return FrameDataset(
-            self.frames, self.frames.indices(split), self.augment if train else None, self.seed, self.color
-        )
+        """Frames of `split`; `all` is every frame (for logs the network was never trained on)."""
+        if split == "all":
+            frames = self.load_frames()
+            indices = np.arange(len(frames.labels))
+        else:
+            self.setup()
+            assert self.frames is not None
+            frames, indices = self.frames, self.frames.indices(split)
+        return FrameDataset(frames, indices, self.augment if train else None, self.seed, self.color)
 
     def train_label_stats(self) -> tuple[float, float]:
         """Mean and root mean square of the training labels."""
@@ -205,14 +214,18 @@ class DrivingDataModule(pl.LightningDataModule):
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", train=True)
 
+    def eval_dataloader(self, split: str) -> DataLoader:
+        """Frames of `split` (train, val, test or all) in order, unaugmented."""
+        return self._loader(split, train=False)
+
     def val_dataloader(self) -> DataLoader:
-        return self._loader("val", train=False)
+        return self.eval_dataloader("val")
 
     def test_dataloader(self) -> DataLoader:
-        return self._loader("test", train=False)
+        return self.eval_dataloader("test")
 
     def predict_dataloader(self) -> DataLoader:
-        return self._loader("test", train=False)
+        return self.eval_dataloader("test")
 
     def write_report(self, output_dir: str | Path) -> dict[str, object]:
         """`data/` of the run: label histograms (json + png), split and condition counts, skipped frames."""
