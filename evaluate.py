@@ -24,9 +24,11 @@ def main(cfg: DictConfig) -> float | None:
         sys.exit(f"error: {err}")
     write_outputs(record, Path(cfg.paths.output_dir))
     rmse = [c["t"]["metrics"]["rmse"][-1] for c in record["checkpoints"]]
+    auroc = [c["ood"]["auroc_var"] for c in record["checkpoints"] if (c["ood"] or {}).get("auroc_var")]
+    novelty = f"; variance AUROC against own test {', '.join(f'{a:.3f}' for a in auroc)}" if auroc else ""
     print(
         f"evaluated {len(rmse)} checkpoint(s) on {cfg.split} with T = {cfg.mc.samples}: "
-        f"rmse {', '.join(f'{r:.4g}' for r in rmse)}; wrote {cfg.paths.output_dir}/evaluation.json"
+        f"rmse {', '.join(f'{r:.4g}' for r in rmse)}{novelty}; wrote {cfg.paths.output_dir}/evaluation.json"
     )
     return float(sum(rmse) / len(rmse))
 
