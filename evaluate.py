@@ -24,7 +24,8 @@ def main(cfg: DictConfig) -> float | None:
         sys.exit(f"error: {err}")
     write_outputs(record, Path(cfg.paths.output_dir))
     rmse = [c["t"]["metrics"]["rmse"][-1] for c in record["checkpoints"]]
-    auroc = [c["ood"]["auroc_var"] for c in record["checkpoints"] if (c["ood"] or {}).get("auroc_var")]
+    ood = [c["ood"] for c in record["checkpoints"] if c["ood"] and c["ood"]["auroc_var"] is not None]
+    auroc = [o["auroc_var"] for o in ood]
     novelty = f"; variance AUROC against own test {', '.join(f'{a:.3f}' for a in auroc)}" if auroc else ""
     print(
         f"evaluated {len(rmse)} checkpoint(s) on {cfg.split} with T = {cfg.mc.samples}: "
