@@ -1,6 +1,7 @@
 # @package _global_
 # The paper's comparison (Amini et al. 2017, Fig. 3): spatial vs element-wise dropout on the paper's
-# settings (experiment=paper: keep 0.9 conv / 0.5 FC, T = 50, 20 epochs), 10 seeds each.
+# settings (experiment=paper: keep 0.9 conv / 0.5 FC, T = 50; the recipe's optimiser and epochs), 10 seeds
+# each.
 #   python train.py -m +sweep=paper                                   # 20 jobs
 #   python train.py -m +sweep=paper seed=0,1,2 trainer.max_epochs=5   # smaller: CLI values win
 # Then: python -m bayesdrive.analysis compare <sweep dir>

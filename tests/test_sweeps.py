@@ -43,7 +43,7 @@ def combinations(params: dict) -> int:
 def test_training_sweeps_compose_on_the_paper_settings(name: str, jobs: int) -> None:
     params, cfg = sweep_params(name)
     assert combinations(params) == jobs and str(cfg.hydra.mode) == "RunMode.MULTIRUN"
-    assert cfg.mc.samples == 50 and cfg.trainer.max_epochs == 20  # experiment=paper
+    assert cfg.mc.samples == 50 and cfg.dropout.warmup_steps > 0  # experiment=paper: the recipe, T = 50
     assert {k for k in params} >= {"seed"}
 
 
