@@ -41,6 +41,19 @@ def test_bernoulli_mask_rate_and_independent_quarters_of_each_draw(keep: float) 
     assert abs(quads.mean().item() - keep**4) < 5 * quad_se
 
 
+def test_bernoulli_mask_takes_the_layout_of_the_activation() -> None:
+    x = torch.randn(4, 24, 31, 98, dtype=torch.bfloat16)
+    nhwc = x.contiguous(memory_format=torch.channels_last)
+    torch.manual_seed(3)
+    mask = bernoulli_mask(nhwc.shape, 0.9, nhwc)
+    assert mask.is_contiguous(memory_format=torch.channels_last) and not mask.is_contiguous()
+    assert mask.dtype == torch.bfloat16 and abs((mask > 0).double().mean().item() - 0.9) < 0.005
+    torch.manual_seed(3)  # the same bits: the NCHW mask is the same draw, element for element
+    nchw = bernoulli_mask(x.shape, 0.9, x)
+    assert nchw.is_contiguous() and not torch.equal(mask, nchw)
+    assert torch.equal(mask.permute(0, 2, 3, 1).flatten(), nchw.flatten())
+
+
 @pytest.mark.parametrize("shape", [(7, 9), (70, 90)])  # below and above SMALL_MASK elements
 def test_bernoulli_mask_keeps_everything_at_keep_one_and_follows_the_seed(shape: tuple[int, int]) -> None:
     size = torch.Size(shape)

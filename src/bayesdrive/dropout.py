@@ -72,8 +72,20 @@ def bernoulli_mask(shape: torch.Size, keep: float, like: torch.Tensor) -> torch.
         return torch.empty(shape, dtype=like.dtype, device=like.device).bernoulli_(keep).div_(keep)
     bits = torch.empty((n + 3) // 4, dtype=torch.int64, device=like.device).random_(-(2**63), None)
     last_kept = min(max(round(keep * 2**16) - 2**15 - 1, -(2**15)), 2**15 - 1)  # u as signed int16
-    kept = bits.view(torch.int16)[:n].view(shape) <= last_kept
+    kept = in_layout_of(bits.view(torch.int16)[:n], shape, like) <= last_kept
     return kept.view(torch.uint8).to(like.dtype).div_(keep)
+
+
+def in_layout_of(flat: torch.Tensor, shape: torch.Size, like: torch.Tensor) -> torch.Tensor:
+    """`flat` as a tensor of `shape` laid out in memory like `like` (e.g. channels_last).
+
+    An element-wise product of two layouts falls off the vectorised path: a contiguous mask on a
+    channels_last activation made element dropout cost 1.7x a mask in the activation's own layout.
+    """
+    if like.shape != shape or like.is_contiguous():
+        return flat.view(shape)
+    order = sorted(range(len(shape)), key=like.stride, reverse=True)  # outermost dimension first
+    return flat.view([shape[d] for d in order]).permute([order.index(d) for d in range(len(shape))])
 
 
 class BernoulliDropout(StochasticDropout):
