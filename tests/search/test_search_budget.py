@@ -71,6 +71,6 @@ def test_relative_sqlite_path_is_made_absolute(tmp_path: Path, monkeypatch: pyte
     monkeypatch.chdir(tmp_path)
     assert absolute_url("sqlite:///outputs/a.db") == f"sqlite:///{tmp_path}/outputs/a.db"
     assert (
-        absolute_url("postgresql://u:p@db:5432/x?sslmode=require")
-        == "postgresql://u:p@db:5432/x?sslmode=require"
+        absolute_url("postgresql+psycopg://u:p@db:5432/x?sslmode=require")
+        == "postgresql+psycopg://u:p@db:5432/x?sslmode=require"
     )

@@ -26,7 +26,7 @@ from optuna.trial import Trial, TrialState
 from bayesdrive.search import budget, space
 from bayesdrive.search.outcome import Outcome, job_dir, outcome
 from bayesdrive.search.results import summary, write_summary
-from bayesdrive.search.storage import absolute_url, open_storage
+from bayesdrive.search.storage import absolute_url, masked, open_storage
 from bayesdrive.seeding import derived_seed
 
 log = logging.getLogger(__name__)
@@ -35,7 +35,7 @@ log = logging.getLogger(__name__)
 class _Heartbeat:
     """Keeps the running trials of this worker alive in the storage while their jobs run."""
 
-    def __init__(self, storage: optuna.storages.RDBStorage, trial_ids: list[int], interval: float) -> None:
+    def __init__(self, storage: optuna.storages.BaseStorage, trial_ids: list[int], interval: float) -> None:
         self.storage, self.trial_ids, self.interval = storage, trial_ids, interval
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._beat, daemon=True)
@@ -75,7 +75,7 @@ class OptunaSearch:
             kwargs["seed"] = derived_seed(self.seed, "optuna", number) % 2**32
         return hydra.utils.instantiate(self.s.sampler, **kwargs)
 
-    def _study(self, storage: optuna.storages.RDBStorage, search: space.SearchSpace) -> optuna.Study:
+    def _study(self, storage: optuna.storages.BaseStorage, search: space.SearchSpace) -> optuna.Study:
         study = optuna.create_study(
             storage=storage,
             study_name=str(self.s.study_name),
@@ -86,8 +86,8 @@ class OptunaSearch:
         found = [d.name.lower() for d in study.directions]
         if found != [str(d).lower() for d in self.directions]:
             raise CompactHydraException(
-                f"hydra.sweeper.direction: study {study.study_name!r} in {self.url} optimises {found}, "
-                f"not {self.directions} (choose another study_name)"
+                f"hydra.sweeper.direction: study {study.study_name!r} in {masked(self.url)} optimises "
+                f"{found}, not {self.directions} (choose another study_name)"
             )
         # Jobs build their pruner from here (pruning.py): sweeper and jobs share one definition.
         study.set_user_attr("pruner", OmegaConf.to_container(self.s.pruner, resolve=True))
@@ -161,7 +161,7 @@ class OptunaSearch:
             self.url, int(self.s.heartbeat_interval), self.s.grace_period, self.s.max_retry
         )
         study = self._study(storage, search)
-        log.info(f"study {study.study_name!r} in {self.url}: target {n_trials} trials")
+        log.info(f"study {study.study_name!r} in {masked(self.url)}: target {n_trials} trials")
 
         job_idx = told = failed = 0
         last_error: str | None = None
@@ -190,7 +190,7 @@ class OptunaSearch:
                     f"{failed} of {told} trials failed, above hydra.sweeper.max_failure_rate="
                     f"{self.s.max_failure_rate}; last error: {last_error}"
                 )
-        result = summary(study, n_trials, self.url)
+        result = summary(study, n_trials, masked(self.url))
         path = write_summary(sweep_dir, result)
         log.info(f"results: {path}")
         return result

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from hydra.core.plugins import Plugins
+from hydra.errors import CompactHydraException
 from hydra.plugins.sweeper import Sweeper
 from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig, OmegaConf
@@ -28,10 +29,14 @@ class OptunaSweeper(Sweeper):
         )
 
     def sweep(self, arguments: list[str]) -> Any:
+        from bayesdrive.search.storage import StorageError
         from bayesdrive.search.sweep import OptunaSearch
 
         assert self.config is not None
         sweep_dir = Path(self.config.hydra.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
         OmegaConf.save(self.config, sweep_dir / "multirun.yaml")
-        return OptunaSearch(self.settings, self).run(arguments, sweep_dir)
+        try:
+            return OptunaSearch(self.settings, self).run(arguments, sweep_dir)
+        except StorageError as err:  # one line naming the URL (password masked); no trial was created
+            raise CompactHydraException(str(err)) from None
