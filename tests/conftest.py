@@ -44,3 +44,6 @@ def make_config(tmp_path: Path) -> Callable[..., DictConfig]:
         return compose_config([*(TINY if tiny else ()), *overrides], output_dir or tmp_path)
 
     return make
+
+
+from services import postgres_url, slurm_cluster  # noqa: E402, F401  (service fixtures: tests/services.py)

@@ -63,13 +63,37 @@ def atomic_write_json(path: str | os.PathLike, payload: dict[str, Any]) -> None:
     atomic_write(path, lambda f: f.write(text.encode()))
 
 
+# SLURM's variables of a running job -> the record's `slurm` keys.
+SLURM_ENV = {
+    "SLURM_JOB_ID": "job_id",
+    "SLURM_ARRAY_JOB_ID": "array_job_id",
+    "SLURM_ARRAY_TASK_ID": "array_task_id",
+    "SLURM_RESTART_COUNT": "restart_count",
+    "SLURM_JOB_PARTITION": "partition",
+    "SLURM_JOB_NODELIST": "nodes",
+}
+
+
+def slurm_section() -> dict[str, Any]:
+    """`{"slurm": {...}}` inside a SLURM job (its job id, array task, requeue count), else nothing."""
+    if "SLURM_JOB_ID" not in os.environ:
+        return {}
+    found = {key: os.environ[var] for var, key in SLURM_ENV.items() if var in os.environ}
+    found.setdefault("restart_count", "0")
+    return {"slurm": {k: int(v) if v.isdigit() and k != "nodes" else v for k, v in found.items()}}
+
+
 def job_record(cfg: DictConfig, status: str, **sections: Any) -> dict[str, Any]:
-    return {
-        "status": status,
-        "seed": int(cfg.seed),
-        "config_hash": config_hash(cfg),
-        "version": bayesdrive.__version__,
-    } | sections
+    return (
+        {
+            "status": status,
+            "seed": int(cfg.seed),
+            "config_hash": config_hash(cfg),
+            "version": bayesdrive.__version__,
+        }
+        | slurm_section()
+        | sections
+    )
 
 
 def read_record(path: str | os.PathLike) -> dict[str, Any]:

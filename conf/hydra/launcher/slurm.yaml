@@ -4,6 +4,7 @@
 # follow the trainer (set trainer.devices to a number). A job that hits its time limit is requeued up to
 # max_num_timeout times, a preempted one always; with `ckpt_path=last` the requeued job resumes from
 # <job dir>/checkpoints/last.ckpt. Partition, account etc.: hydra.launcher.partition=... (docs/DISTRIBUTED.md).
+_target_: hydra_plugins.bayesdrive_slurm_launcher.launcher.SlurmLauncher
 defaults:
   - submitit_slurm
 

@@ -1,0 +1,1 @@
+"""`hydra/launcher=slurm`: hydra-submitit-launcher on SLURM, refused submissions as one line."""
