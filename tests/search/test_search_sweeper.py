@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from bayesdrive.records import read_record
 from bayesdrive.search.budget import SURPLUS, counted
-from bayesdrive.search.storage import open_storage
+from bayesdrive.search.storage import absolute_url, masked, open_storage
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ("debug=fast", "mc.precision=fp32", "trainer.max_epochs=1", "hydra.sweeper.heartbeat_interval=1")
@@ -28,14 +29,20 @@ TINY = ("debug=fast", "mc.precision=fp32", "trainer.max_epochs=1", "hydra.sweepe
 pytestmark = pytest.mark.slow
 
 
-def command(tmp_path: Path, run: str, *overrides: str, search: str = "steering") -> list[str]:
+def sqlite_url(tmp_path: Path) -> str:
+    return f"sqlite:///{tmp_path}/search.db"
+
+
+def command(
+    tmp_path: Path, run: str, *overrides: str, search: str = "steering", storage: str | None = None
+) -> list[str]:
     return [
         sys.executable,
         str(ROOT / "train.py"),
         "-m",
         f"hparams_search={search}",
         *TINY,
-        f"hydra.sweeper.storage=sqlite:///{tmp_path}/search.db",
+        f"hydra.sweeper.storage={storage or sqlite_url(tmp_path)}",
         f"hydra.sweep.dir={tmp_path}/{run}",
         *overrides,
     ]
@@ -45,9 +52,11 @@ def env() -> dict[str, str]:
     return {**os.environ, "OMP_NUM_THREADS": "1", "HYDRA_FULL_ERROR": "0"}
 
 
-def sweep(tmp_path: Path, run: str, *overrides: str, search: str = "steering") -> subprocess.CompletedProcess:
+def sweep(
+    tmp_path: Path, run: str, *overrides: str, search: str = "steering", storage: str | None = None
+) -> subprocess.CompletedProcess:
     return subprocess.run(
-        command(tmp_path, run, *overrides, search=search),
+        command(tmp_path, run, *overrides, search=search, storage=storage),
         cwd=tmp_path,
         env=env(),
         capture_output=True,
@@ -56,9 +65,9 @@ def sweep(tmp_path: Path, run: str, *overrides: str, search: str = "steering") -
     )
 
 
-def trials(tmp_path: Path, study_name: str) -> list[FrozenTrial]:
-    storage = open_storage(f"sqlite:///{tmp_path}/search.db")
-    return optuna.load_study(study_name=study_name, storage=storage).get_trials()
+def trials(tmp_path: Path, study_name: str, storage: str | None = None) -> list[FrozenTrial]:
+    backend = open_storage(storage or sqlite_url(tmp_path))
+    return optuna.load_study(study_name=study_name, storage=backend).get_trials()
 
 
 def states(ts: Sequence[FrozenTrial]) -> list[str]:
@@ -116,10 +125,19 @@ def _has_study(tmp_path: Path, name: str) -> bool:
 
 
 def test_two_workers_share_one_study(tmp_path: Path) -> None:
-    overrides = ("hydra.sweeper.study_name=pair", "hydra.sweeper.n_trials=6", "hydra/sweeper/pruner=none")
+    two_workers_scenario(tmp_path, sqlite_url(tmp_path), "pair", 6)
+
+
+def two_workers_scenario(tmp_path: Path, storage: str, study_name: str, n_trials: int) -> None:
+    """Two worker processes on one study: disjoint trials, exactly `n_trials` counted, each run once."""
+    overrides = (
+        f"hydra.sweeper.study_name={study_name}",
+        f"hydra.sweeper.n_trials={n_trials}",
+        "hydra/sweeper/pruner=none",
+    )
     workers = [
         subprocess.Popen(
-            command(tmp_path, run, *overrides),
+            command(tmp_path, run, *overrides, storage=storage),
             cwd=tmp_path,
             env=env(),
             stdout=subprocess.DEVNULL,
@@ -130,20 +148,36 @@ def test_two_workers_share_one_study(tmp_path: Path) -> None:
     ]
     errors = [w.communicate(timeout=900)[1] for w in workers]
     assert [w.returncode for w in workers] == [0, 0], errors[0][-1500:] + errors[1][-1500:]
-    all_trials = trials(tmp_path, "pair")
+    all_trials = trials(tmp_path, study_name, storage)
     live = counted(all_trials)
-    assert len(live) == 6 and states(live) == ["COMPLETE"] * 6
+    assert len(live) == n_trials and states(live) == ["COMPLETE"] * n_trials
     assert all(t.user_attrs.get(SURPLUS) for t in all_trials if t not in live)  # lost races, never launched
     worker_of = {t.number: Path(t.user_attrs["job_dir"]).parent.name for t in live}
     assert set(worker_of.values()) == {"a", "b"}  # both workers ran trials
     jobs = sorted(tmp_path.glob("[ab]/*/metrics.json"))
-    assert len(jobs) == 6  # every trial ran exactly once
-    assert len({tuple(sorted(t.params.items())) for t in live}) == 6
+    assert len(jobs) == n_trials  # every trial ran exactly once
+    assert len({tuple(sorted(t.params.items())) for t in live}) == n_trials
+    for run in ("a", "b"):  # each worker's results file describes the whole shared study
+        assert_results_match_study(tmp_path / run / "optimization_results.yaml", study_name, storage)
+
+
+def assert_results_match_study(path: Path, study_name: str, storage: str) -> None:
+    """The sweep's results file says what `optuna.load_study` reads from the storage."""
+    study = optuna.load_study(study_name=study_name, storage=open_storage(storage))
+    results = OmegaConf.to_container(OmegaConf.load(path))
+    assert results["states"] == dict(Counter(t.state.name for t in counted(study.trials)))
+    assert results["storage"] == masked(absolute_url(storage))  # never the password
+    assert results["best_trial"] == study.best_trial.number and results["best_params"] == study.best_params
+    assert results["best_value"] == pytest.approx(study.best_value)
 
 
 def test_pruning_stops_planted_bad_configuration(tmp_path: Path) -> None:
-    storage = open_storage(f"sqlite:///{tmp_path}/search.db")
-    study = optuna.create_study(study_name="prune", storage=storage)
+    pruning_scenario(tmp_path, sqlite_url(tmp_path), "prune")
+
+
+def pruning_scenario(tmp_path: Path, storage: str, study_name: str) -> None:
+    """Planted trials: two good, one pruned after epoch 0, one invalid; the jobs report through `storage`."""
+    study = optuna.create_study(study_name=study_name, storage=open_storage(storage))
     good = {"model.optimizer.momentum": 0.9, "dropout.keep_prob.conv": 0.9, "dropout.keep_prob.fc": 0.5}
     planted = [
         good | {"model.optimizer.lr": 1e-3},
@@ -156,7 +190,7 @@ def test_pruning_stops_planted_bad_configuration(tmp_path: Path) -> None:
     result = sweep(
         tmp_path,
         "run",
-        "hydra.sweeper.study_name=prune",
+        f"hydra.sweeper.study_name={study_name}",
         "hydra.sweeper.n_trials=4",
         "trainer.max_epochs=3",
         "data.source.seed=2",
@@ -164,8 +198,9 @@ def test_pruning_stops_planted_bad_configuration(tmp_path: Path) -> None:
         "hydra/sweeper/pruner=median",
         "hydra.sweeper.pruner.n_startup_trials=2",
         "dropout.keep_prob.fc=interval(0.0, 1.0)",  # a sweep argument: replaces the config's range
+        storage=storage,
     )
-    good_a, good_b, bad, invalid = trials(tmp_path, "prune")
+    good_a, good_b, bad, invalid = trials(tmp_path, study_name, storage)
     assert states([good_a, good_b, bad, invalid]) == ["COMPLETE", "COMPLETE", "PRUNED", "FAIL"]
     assert sorted(good_a.intermediate_values) == [0, 1, 2]
     assert sorted(bad.intermediate_values) == [0]  # stopped after its first epoch
