@@ -1,5 +1,6 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
+PYTEST_ARGS ?=
 STAMP := $(VENV)/.installed
 
 .PHONY: install train test test-all lint clean
@@ -15,11 +16,13 @@ install: $(STAMP)
 train: $(STAMP)
 	$(PY) train.py
 
+# The edit loop: everything but the slow tests (a few minutes).
 test: $(STAMP)
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -m "not slow" $(PYTEST_ARGS)
 
+# What CI runs (.ci/run): every test, the service tests against scripts/{slurm,postgres}-local.sh.
 test-all: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

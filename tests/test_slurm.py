@@ -8,9 +8,14 @@ import os
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 
+import optuna
 import pytest
+from optuna.trial import TrialState
+
+from bayesdrive.search.storage import open_storage
 
 ROOT = Path(__file__).resolve().parents[1]
 # One CPU and no GPU per job (the node has this machine's cores); the tiny world, one thread per job.
@@ -150,3 +155,26 @@ def test_partition_that_does_not_exist_is_one_line_and_no_record(tmp_path: Path)
     assert len(lines) == 1 and "hydra.launcher.partition=nosuchpart" in lines[0], done.stderr[-3000:]
     assert "does not exist" in lines[0] and "debug" in lines[0] and "Traceback" not in done.stderr
     assert not list(sweep.rglob("metrics.json")) and not list(sweep.rglob("*_result.pkl"))
+
+
+@pytest.mark.postgres
+def test_search_trials_run_as_slurm_array_jobs_on_a_postgres_study(tmp_path: Path, postgres_url: str) -> None:
+    name = f"slurm-{uuid.uuid4().hex[:8]}"
+    sweep = tmp_path / "search"
+    done = run_app(
+        "hparams_search=steering",
+        "trainer.max_epochs=1",
+        f"hydra.sweeper.storage={postgres_url}",
+        f"hydra.sweeper.study_name={name}",
+        "hydra.sweeper.n_trials=2",
+        "hydra.sweeper.n_jobs=2",  # one batch of two trials: one array of two tasks
+        "hydra.sweeper.heartbeat_interval=1",
+        f"hydra.sweep.dir={sweep}",
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    study = optuna.load_study(study_name=name, storage=open_storage(postgres_url))
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2
+    slurm = [record(Path(t.user_attrs["job_dir"]))["slurm"] for t in study.trials]
+    assert len({s["array_job_id"] for s in slurm}) == 1  # both trials in one array
+    assert sorted(s["array_task_id"] for s in slurm) == [0, 1]
