@@ -1,4 +1,4 @@
-"""The trial budget on a real SQLite storage: counts, surplus, re-queued trials of dead workers."""
+"""The trial budget on real SQLite and journal storages: counts, surplus, re-queued trials of dead workers."""
 
 from __future__ import annotations
 
@@ -10,15 +10,17 @@ import pytest
 from optuna.trial import TrialState
 
 from bayesdrive.search import budget
-from bayesdrive.search.storage import open_storage
+from bayesdrive.search.storage import StorageError, absolute_url, open_storage
 
 pytestmark = pytest.mark.filterwarnings(
     "ignore::optuna.exceptions.ExperimentalWarning", "ignore:Heartbeat of storage:UserWarning"
 )
 
 
-@pytest.fixture
-def url(tmp_path: Path) -> str:
+@pytest.fixture(params=["sqlite", "journal"])
+def url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    if request.param == "journal":
+        return f"journal://{tmp_path}/search.log"
     return f"sqlite:///{tmp_path}/search.db"
 
 
@@ -66,11 +68,30 @@ def test_stale_trial_is_failed_and_requeued_once(url: str) -> None:
 
 
 def test_relative_sqlite_path_is_made_absolute(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from bayesdrive.search.storage import absolute_url
-
     monkeypatch.chdir(tmp_path)
     assert absolute_url("sqlite:///outputs/a.db") == f"sqlite:///{tmp_path}/outputs/a.db"
     assert (
         absolute_url("postgresql+psycopg://u:p@db:5432/x?sslmode=require")
         == "postgresql+psycopg://u:p@db:5432/x?sslmode=require"
     )
+
+
+def test_relative_journal_path_is_made_absolute(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert absolute_url("journal://outputs/a.log") == f"journal://{tmp_path}/outputs/a.log"
+
+
+@pytest.mark.parametrize(
+    ("url", "reason"),
+    [
+        ("nosuchdb://me:s3cret@127.0.0.1/x", "unknown database driver 'nosuchdb'"),
+        ("postgresql://me:s3cret@127.0.0.1:1/x", "cannot connect"),  # nothing listens on port 1
+        ("mysql+nosuchdriver://me:s3cret@127.0.0.1/x", "unknown database driver"),
+    ],
+)
+def test_storage_that_cannot_open_names_the_masked_url(url: str, reason: str) -> None:
+    with pytest.raises(StorageError) as err:
+        open_storage(url)
+    message = str(err.value)
+    assert "me:***@127.0.0.1" in message and reason in message and "s3cret" not in message
+    assert "\n" not in message
