@@ -33,7 +33,7 @@ from bayesdrive.search.storage import open_storage
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(params=["postgres", "journal"])
+@pytest.fixture(params=[pytest.param("postgres", marks=pytest.mark.postgres), "journal"])
 def shared_storage(request: pytest.FixtureRequest, tmp_path: Path) -> str:
     if request.param == "postgres":
         return request.getfixturevalue("postgres_url")
