@@ -6,6 +6,7 @@
 #   scripts/postgres-local.sh start|stop|status|url
 # start and stop are idempotent; when the server cannot start, one line says what is missing, exit 1.
 set -euo pipefail
+cd /  # the server runs as postgres, which may not enter the caller's directory
 
 DIR=${POSTGRES_LOCAL_DIR:-/tmp/bayesdrive-postgres}
 PORT=${POSTGRES_LOCAL_PORT:-5433}

@@ -47,8 +47,13 @@ def test_batched_sampler_matches_separate_passes_in_distribution(kind: str) -> N
     torch.manual_seed(2)
     batched = mc_samples(net, x, samples=4000, chunk=1000)[:, 0].numpy()
     net.train()
-    with torch.no_grad():
-        separate = np.array([net(x).item() for _ in range(4000)])
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # 4000 tiny passes: one thread is several times faster on a busy machine
+    try:
+        with torch.no_grad():
+            separate = np.array([net(x).item() for _ in range(4000)])
+    finally:
+        torch.set_num_threads(threads)
     se = np.sqrt(batched.var() / 4000 + separate.var() / 4000)
     assert abs(batched.mean() - separate.mean()) < 4 * se
     assert batched.std() == pytest.approx(separate.std(), rel=0.08)

@@ -93,16 +93,15 @@ def test_signalled_job_is_checkpointed_requeued_and_ends_as_an_uninterrupted_one
     )
     sweep = tmp_path / "requeued"
     proc = app(*common, *wait, f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+    straight = app(*common, f"hydra.sweep.dir={tmp_path / 'straight'}", cwd=tmp_path)  # meanwhile, a CPU each
     job_id = _wait_for(marker, sweep, proc)
     assert (sweep / "0" / "checkpoints" / "last.ckpt").exists()  # epochs 0 and 1 are done
     subprocess.run(["scancel", "--signal=USR2", job_id], check=True)  # what SLURM sends before a time limit
-    out, err = proc.communicate(timeout=900)
-    assert proc.returncode == 0, err[-3000:]
+    for done in (proc, straight):
+        err = done.communicate(timeout=900)[1]
+        assert done.returncode == 0, err[-3000:]
     resumed = record(sweep / "0")
     assert resumed["status"] == "completed" and resumed["slurm"]["restart_count"] == 1
-
-    straight = run_app(*common, f"hydra.sweep.dir={tmp_path / 'straight'}", cwd=tmp_path)
-    assert straight.returncode == 0, straight.stderr[-3000:]
     reference = record(tmp_path / "straight" / "0")
     assert reference["slurm"]["restart_count"] == 0
     assert resumed["convergence"] == reference["convergence"]
