@@ -24,9 +24,19 @@ import numpy as np
 import torch
 from torch import nn
 
+from bayesdrive.config import SamplerConfig
 from bayesdrive.data import SyntheticSource
+from bayesdrive.dropout import mc_dropout
 from bayesdrive.models import SteeringNet
-from bayesdrive.sampling import Layer, factored_applies, mc_samples, naive_samples, parse_layers
+from bayesdrive.predictor import Predictor
+from bayesdrive.sampling import (
+    Layer,
+    declared_layers,
+    factored_applies,
+    mc_samples,
+    resolve_method,
+    resolve_precision,
+)
 
 
 @dataclass(frozen=True)
@@ -36,6 +46,18 @@ class Variant:
     precision: str = "fp32"
     channels_last: bool = False
     compile: bool = False
+    production: bool = False  # through Predictor with the schema's default sampler settings
+
+
+def production_variant(net: nn.Module, device: torch.device) -> Variant:
+    """What training, evaluation and driving run by default: `Predictor` with `SamplerConfig()`."""
+    mc = SamplerConfig()
+    dtype = resolve_precision(mc.precision, device)
+    precision = {torch.bfloat16: "bf16", torch.float16: "fp16"}.get(dtype, "fp32")  # type: ignore[arg-type]
+    method = resolve_method(mc.method, net)
+    cl = " cl" if mc.channels_last else ""
+    name = f"predictor ({method} {precision}{cl})"
+    return Variant(name, method, precision, mc.channels_last, production=True)
 
 
 def variants(low: str, compile: bool) -> list[Variant]:
@@ -152,6 +174,12 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
+def naive_samples(net: nn.Module, x: torch.Tensor, samples: int) -> torch.Tensor:
+    """The textbook MC dropout: a Python loop of T fp32 forwards of the batch (the speed reference)."""
+    with torch.no_grad(), mc_dropout(net):
+        return torch.stack([net(x).reshape(-1).float() for _ in range(samples)])
+
+
 def load_net(ckpt: str | None, seed: int, dropout: str) -> nn.Module:
     if ckpt:
         from bayesdrive.checkpoints import load_module
@@ -167,9 +195,8 @@ _DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
 def run(args: argparse.Namespace) -> None:
     device = torch.device(args.device)
     net = load_net(args.ckpt, args.seed, args.dropout).to(device)
-    layout = parse_layers(net)
-    assert layout is not None, "benchmark expects a SteeringNet"
-    layers = layout[0] + layout[1]
+    layers = declared_layers(net)
+    assert layers is not None, "benchmark expects a network that declares its blocks (mc_layers)"
     hw = tuple(net.input_shape[1:])
     low = "bf16" if device.type == "cpu" or torch.cuda.is_bf16_supported() else "fp16"
     peaks = {"fp32": matmul(device, torch.float32), low: matmul(device, _DTYPES[low])}
@@ -215,10 +242,15 @@ def cell(
     ref = mc_samples(net, x, samples, chunk=args.chunk, precision="fp32", method="batched")
     large = batch * samples > 1000  # long calls: fewer rounds, no warm-up (except to compile)
     fns: dict[str, Callable[[], object]] = {f"peak {k}": fn for k, (fn, _) in peaks.items()}
-    chosen = [v for v in variants(low, args.compile) if v.method != "factored" or factored_applies(layers)]
+    convs = [layer for layer in layers if isinstance(layer.op, nn.Conv2d)]
+    chosen = [v for v in variants(low, args.compile) if v.method != "factored" or factored_applies(convs)]
+    chosen.append(production_variant(net, device))
     for v in chosen:
         if v.method == "naive":
             fns[v.name] = lambda: naive_samples(net, x, samples)
+        elif v.production:
+            predictor = Predictor(net, mc=SamplerConfig(samples=samples, chunk=args.chunk))
+            fns[v.name] = lambda predictor=predictor: predictor.samples(x)
         else:
             kw = dict(
                 chunk=args.chunk,

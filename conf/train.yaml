@@ -24,13 +24,6 @@ ckpt_path: null
 train: true
 test: true
 
-mc:
-  samples: 50        # T for validate/test/predict
-  val_samples: 10    # T for the per-epoch validation inside fit (loss curve, checkpointing)
-  chunk: 512         # frames per batched forward (bounds memory)
-  tau_inv: 0.0       # homoscedastic noise variance added to the MC variance (1/m^2)
-  recalibration: none  # none | tau | scale | isotonic: fitted on the final validation (metrics/recalibration.py)
-  precision: auto    # auto | fp32 | bf16 | fp16 (auto: bf16 where the hardware has it)
-  channels_last: true
-  method: auto       # auto | batched | factored (auto: factored conv2 where conv dropout is per channel)
-  compile: false     # torch.compile the sampler (pays a one-off compile per input shape)
+# mc: the MC-dropout sampler and variance map (samples, val_samples, chunk, precision, channels_last,
+# method, compile, tau_inv, recalibration). Defaults and meanings live once, in bayesdrive.config.MCConfig;
+# override as mc.samples=100 or mc.recalibration=tau.

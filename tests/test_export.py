@@ -13,9 +13,9 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 import bayesdrive.config  # noqa: F401  (registers the train schema the composed config needs)
-from bayesdrive.checkpoints import load_module
+from bayesdrive.checkpoints import load_predictor
 from bayesdrive.config import ConfigError
-from bayesdrive.export import export, export_checkpoint, predictor
+from bayesdrive.export import export, export_checkpoint, export_model
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.sampling import mc_samples
 from conftest import compose_config
@@ -54,8 +54,8 @@ def runner(path: Path, fmt: str):
 
 @pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
 def test_without_dropout_the_export_is_the_network(checkpoint, tmp_path: Path, fmt: str) -> None:
-    module = load_module(checkpoint("dropout=none"))
-    run = runner(export(predictor(module, samples=5), tmp_path / f"m.{fmt}", fmt), fmt)
+    module = load_predictor(checkpoint("dropout=none"))
+    run = runner(export(export_model(module, samples=5), tmp_path / f"m.{fmt}", fmt), fmt)
     x = torch.randn(3, 3, 53, 64)
     mean, var = run(x)
     with torch.no_grad():
@@ -74,13 +74,13 @@ SLOW = pytest.mark.slow
 def test_export_matches_the_eager_sampler_in_distribution(
     checkpoint, tmp_path: Path, fmt: str, kind: str
 ) -> None:
-    module = load_module(checkpoint(f"dropout={kind}"))
+    module = load_predictor(checkpoint(f"dropout={kind}"))
     t, runs = 10, 300
-    run = runner(export(predictor(module, samples=t), tmp_path / f"m.{fmt}", fmt), fmt)
+    run = runner(export(export_model(module, samples=t), tmp_path / f"m.{fmt}", fmt), fmt)
     x = torch.randn(3, 3, 53, 64, generator=torch.Generator().manual_seed(3))
     out = [run(x) for _ in range(runs)]
     means = torch.stack([o[0] for o in out]).double()
-    vars_ = torch.stack([o[1] for o in out]).double() - module.tau_inv
+    vars_ = torch.stack([o[1] for o in out]).double() - module.recalibration.tau_inv
     assert means.std(0).min() > 0  # fresh noise on every call
     torch.manual_seed(4)
     eager = (mc_samples(module.net, x, 4000, precision="fp32") * module.label_scale).double()

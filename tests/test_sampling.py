@@ -2,9 +2,10 @@ import numpy as np
 import pytest
 import torch
 
-from bayesdrive.metrics.recalibration import fit_tau_inv
+from bayesdrive.metrics.recalibration import Recalibration, fit_tau_inv
 from bayesdrive.models import SteeringNet
-from bayesdrive.sampling import mc_samples, moments
+from bayesdrive.predictor import Predictor, moments
+from bayesdrive.sampling import mc_samples
 
 
 def _net(kind: str = "element") -> SteeringNet:
@@ -54,10 +55,24 @@ def test_batched_sampler_matches_separate_passes_in_distribution(kind: str) -> N
     assert batched.std() == pytest.approx(separate.std(), rel=0.08)
 
 
-def test_moments_use_population_variance_and_add_tau() -> None:
+def test_moments_use_population_variance_for_tensors_and_arrays() -> None:
     s = torch.tensor([[1.0], [3.0]])
-    p = moments(s, tau_inv=0.5)
-    assert p.mean.item() == 2.0 and p.var.item() == pytest.approx(1.0 + 0.5)
+    mean, var = moments(s)
+    assert mean.item() == 2.0 and var.item() == 1.0
+    mean, var = moments(s.double().numpy())
+    assert mean[0] == 2.0 and var[0] == 1.0
+
+
+def test_the_predictor_scales_to_1_per_m_and_adds_the_fitted_tau() -> None:
+    net, x = _net(), torch.randn(2, 3, 66, 100)
+    predictor = Predictor(net, torch.tensor(0.5), Recalibration("tau", tau_inv=0.25))
+    torch.manual_seed(3)
+    samples = predictor.samples(x, 8)
+    torch.manual_seed(3)
+    mean, var = predictor.predict(x, 8)
+    assert samples.shape == (8, 2)
+    np.testing.assert_allclose(mean, samples.double().mean(0).numpy(), rtol=1e-6)
+    np.testing.assert_allclose(var, samples.double().var(0, unbiased=False).numpy() + 0.25, rtol=1e-5)
 
 
 def test_fit_tau_recovers_the_missing_noise_variance() -> None:

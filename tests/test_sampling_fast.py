@@ -96,6 +96,25 @@ def test_method_resolution() -> None:
         resolve_method("fastest", make_net())
 
 
+class Undeclared(nn.Sequential):
+    """A network that declares no blocks: only the generic path can sample it."""
+
+
+@pytest.mark.parametrize("method", ["batched", "factored"])
+def test_an_explicit_method_that_cannot_run_is_a_one_line_error(method: str) -> None:
+    with pytest.raises(ValueError, match=f"^mc.method={method} needs a network that declares its blocks"):
+        mc_samples(Undeclared(make_net()), frames(1), 2, method=method)
+
+
+def test_auto_falls_back_to_the_generic_path_and_says_so_once(caplog) -> None:
+    net = Undeclared(make_net())
+    with caplog.at_level("INFO", logger="bayesdrive.sampling"):
+        for _ in range(3):
+            assert mc_samples(net, frames(1), 2).shape == (2, 1)
+    said = [r for r in caplog.records if "declares no blocks" in r.getMessage()]
+    assert len(said) == 1 and "Undeclared" in said[0].getMessage()
+
+
 @pytest.mark.parametrize(
     ("overrides", "key"),
     [

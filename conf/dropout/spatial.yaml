@@ -1,7 +1,4 @@
 # One Bernoulli draw per (sample, channel) on conv maps; element-wise on FC layers.
 kind: spatial
-keep_prob:
-  conv: 0.9
-  fc: 0.5
-# Dropout curriculum over the first optimiser steps: half of them without noise, then a linear ramp.
-warmup_steps: 250
+# keep_prob (conv 0.9, fc 0.5, the paper's) and warmup_steps (250) come from the schema,
+# bayesdrive.config.DropoutConfig; override them as dropout.keep_prob.fc=0.7 etc.

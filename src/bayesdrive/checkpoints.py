@@ -1,4 +1,4 @@
-"""Rebuild a trained SteeringModule from a checkpoint alone (its run config travels inside it)."""
+"""Rebuild a trained SteeringModule, or its Predictor, from a checkpoint alone (its run config inside it)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,10 @@ import hydra
 import torch
 from omegaconf import OmegaConf
 
+from bayesdrive.config import SamplerConfig
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
+from bayesdrive.predictor import Predictor
 from bayesdrive.records import atomic_write
 
 
@@ -30,6 +32,15 @@ def load_module(path: str | os.PathLike, map_location: str = "cpu") -> SteeringM
     module.load_state_dict(state["state_dict"])
     module.on_load_checkpoint(state)
     return module.eval()
+
+
+def load_predictor(
+    path: str | os.PathLike, mc: SamplerConfig | None = None, map_location: str = "cpu"
+) -> Predictor:
+    """The checkpoint's predictive: its network, label scale and variance map; sampler settings `mc`, else
+    the run's own."""
+    module = load_module(path, map_location)
+    return Predictor(module.net, module.label_scale, module.recalibration, mc or module.mc)
 
 
 def store_recalibration(path: str | os.PathLike, recalibration: Recalibration) -> None:

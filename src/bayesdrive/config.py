@@ -26,14 +26,17 @@ def _check(ok: bool, key: str, allowed: str, value: object) -> None:
 
 @dataclass
 class KeepProb:
-    conv: float = 0.9
+    conv: float = 0.9  # the paper's keep probabilities
     fc: float = 0.5
 
 
 @dataclass
 class DropoutConfig:
+    """The `dropout` group: each conf/dropout option names its kind, the rest defaults here."""
+
     kind: str = "spatial"
     keep_prob: KeepProb = field(default_factory=KeepProb)
+    # Dropout curriculum over the first optimiser steps: half of them without noise, then a linear ramp.
     warmup_steps: int = 250
 
     def __post_init__(self) -> None:
@@ -45,21 +48,19 @@ class DropoutConfig:
 
 
 @dataclass
-class MCConfig:
-    samples: int = 50
-    val_samples: int = 10
-    chunk: int = 512
-    tau_inv: float = 0.0
-    recalibration: str = "none"
-    precision: str = "auto"
+class SamplerConfig:
+    """How the MC-dropout passes run; the one home of these defaults (every app's `mc` group)."""
+
+    samples: int = 50  # T passes per frame
+    chunk: int = 512  # passes per batched forward (bounds memory)
+    precision: str = "auto"  # auto | fp32 | bf16 | fp16 (auto: bf16 where the hardware has it)
     channels_last: bool = True
-    method: str = "auto"
-    compile: bool = False
+    method: str = "auto"  # auto | batched | factored (auto: factored conv2 where conv dropout is per channel)
+    compile: bool = False  # torch.compile the sampler (a one-off compile per input shape)
 
     def __post_init__(self) -> None:
-        for key in ("samples", "val_samples", "chunk"):
+        for key in ("samples", "chunk"):
             _check(getattr(self, key) >= 1, f"mc.{key}", ">= 1", getattr(self, key))
-        _check(self.tau_inv >= 0.0, "mc.tau_inv", ">= 0", self.tau_inv)
         _check(
             self.precision in ("auto", "fp32", "bf16", "fp16"),
             "mc.precision",
@@ -67,16 +68,30 @@ class MCConfig:
             self.precision,
         )
         _check(
-            self.recalibration in RECALIBRATIONS,
-            "mc.recalibration",
-            f"one of {', '.join(RECALIBRATIONS)}",
-            self.recalibration,
-        )
-        _check(
             self.method in ("auto", "batched", "factored"),
             "mc.method",
             "one of auto, batched, factored",
             self.method,
+        )
+
+
+@dataclass
+class MCConfig(SamplerConfig):
+    """Training's sampler settings, plus the short validation inside fit and the variance map it fits."""
+
+    val_samples: int = 10  # T of the per-epoch validation inside fit (loss curve, checkpointing)
+    tau_inv: float = 0.0  # fixed homoscedastic noise variance added to the MC variance (1/m^2)
+    recalibration: str = "none"  # none | tau | scale | isotonic, fitted on the final validation
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check(self.val_samples >= 1, "mc.val_samples", ">= 1", self.val_samples)
+        _check(self.tau_inv >= 0.0, "mc.tau_inv", ">= 0", self.tau_inv)
+        _check(
+            self.recalibration in RECALIBRATIONS,
+            "mc.recalibration",
+            f"one of {', '.join(RECALIBRATIONS)}",
+            self.recalibration,
         )
 
 

@@ -1,4 +1,4 @@
-"""A self-contained MC-dropout predictor for the car: frames in, (mean, variance) out, T passes inside.
+"""A trained network's `Predictor` as one file for the car: frames in, (mean, variance) out, T passes inside.
 
 The exported graph runs conv1 once per frame and draws its dropout noise with `rand_like`/`randn_like`
 (ONNX RandomUniformLike/RandomNormalLike), because in-place `bernoulli_` on a fresh tensor, as the
@@ -6,6 +6,8 @@ training modules draw it, has no ONNX form. The noise has the same distribution 
 modules' (Bernoulli keep mask scaled by 1/p, or N(1, (1-p)/p)), per element or per feature map. Where
 conv1's noise is per channel, conv2 is factored as in the eager sampler: one grouped convolution per
 frame gives the per-input-channel partials, and each pass's conv2 is their mask-weighted sum (a MatMul).
+The blocks are the ones the network declares (`mc_layers`); the moments and the variance map are the
+predictor's own (`predictor.tensor_moments`, `recalibration.scaled_variance`).
 """
 
 from __future__ import annotations
@@ -19,10 +21,12 @@ import torch.nn.functional as F
 from omegaconf import DictConfig
 from torch import nn
 
-from bayesdrive.checkpoints import load_module
+from bayesdrive.checkpoints import load_predictor
 from bayesdrive.config import ConfigError
 from bayesdrive.dropout import GaussianDropout, StochasticDropout
-from bayesdrive.sampling import factored_applies, parse_layers, partials_weight
+from bayesdrive.metrics.recalibration import scaled_variance
+from bayesdrive.predictor import Predictor, tensor_moments
+from bayesdrive.sampling import declared_layers, factored_applies, partials_weight
 
 FORMATS = ("onnx", "torchscript")
 SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}
@@ -40,7 +44,7 @@ class MCPredictor(nn.Module):
     """(B, C, H, W) frames normalised to [-1, 1] -> (mean, var), each (B,), in 1/m.
 
     `var` is the population variance of the T passes under the run's recalibration (`var_scale` x var +
-    `tau_inv`), as `SteeringModule.predict_step` reports it.
+    `tau_inv`), as `Predictor.predict` reports it.
     """
 
     def __init__(
@@ -52,12 +56,14 @@ class MCPredictor(nn.Module):
         var_scale: float = 1.0,
     ) -> None:
         super().__init__()
-        layout = parse_layers(net)
-        if layout is None:
-            raise ValueError(f"export needs a SteeringNet-shaped network, got {type(net).__name__}")
+        layers = declared_layers(net)
+        if layers is None:
+            name = type(net).__name__
+            raise ValueError(f"export needs a network that declares its blocks (mc_layers), got {name}")
         if samples < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")
-        convs, fcs = layout
+        convs = [layer for layer in layers if isinstance(layer.op, nn.Conv2d)]
+        fcs = layers[len(convs) :]
         self.input_shape = tuple(int(v) for v in getattr(net, "input_shape", ()))
         if len(self.input_shape) != 3:
             raise ValueError("export needs the network's input_shape (C, H, W)")
@@ -126,10 +132,8 @@ class MCPredictor(nn.Module):
                 a = torch.relu(a)
             a = self._noise(a, i)
             i += 1
-        s = a.reshape(-1, self.samples) * self.label_scale
-        mean = s.mean(dim=1)
-        var = (s - mean.unsqueeze(1)).pow(2).mean(dim=1) * self.var_scale + self.tau_inv
-        return mean, var
+        mean, var = tensor_moments(a.reshape(-1, self.samples).t() * self.label_scale)
+        return mean, scaled_variance(var, self.var_scale, self.tau_inv)
 
 
 def _bias(conv: nn.Conv2d) -> torch.Tensor:
@@ -138,11 +142,11 @@ def _bias(conv: nn.Conv2d) -> torch.Tensor:
     return conv.bias.detach().clone()
 
 
-def predictor(module: nn.Module, samples: int | None = None) -> MCPredictor:
-    """The MC predictor of a trained SteeringModule, with its label scale and fitted variance map."""
-    t = int(samples if samples is not None else module.mc["samples"])
-    recal = module.recalibration
-    return MCPredictor(module.net, t, float(module.label_scale), recal.tau_inv, recal.var_scale)
+def export_model(predictor: Predictor, samples: int | None = None) -> MCPredictor:
+    """The graph of a trained network's predictive: its blocks, label scale and fitted variance map."""
+    recal = predictor.recalibration
+    t = int(samples if samples is not None else predictor.mc.samples)
+    return MCPredictor(predictor.net, t, float(predictor.label_scale), recal.tau_inv, recal.var_scale)
 
 
 def export(model: MCPredictor, path: str | os.PathLike, fmt: str, opset: int = 17) -> Path:
@@ -182,7 +186,7 @@ def export_checkpoint(cfg: DictConfig) -> Path:
     if not Path(cfg.ckpt).is_file():
         raise ConfigError(f"ckpt {cfg.ckpt} is not a file")
     try:
-        model = predictor(load_module(cfg.ckpt), cfg.samples)
+        model = export_model(load_predictor(cfg.ckpt), cfg.samples)
     except (ValueError, KeyError, RuntimeError) as err:
         raise ConfigError(f"ckpt {cfg.ckpt}: {err}") from err
     out = Path(cfg.output or Path(cfg.paths.output_dir) / f"steering_mc{SUFFIX[cfg.format]}")

@@ -2,22 +2,25 @@
 
 Frames are processed in chunks of at most `chunk` stochastic passes; within a chunk every frame is
 repeated T times (frame-major: row `b * T + t` is pass t of frame b) and each row gets its own masks.
-For the SteeringNet layout (conv/ReLU/dropout blocks, then linear/ReLU/dropout blocks) the passes run as
-a functional forward with explicit dtype and masks drawn in float32 in a fixed order, so every method
-and precision sees the same masks from the same seed. Methods:
+For a network that declares its blocks (`mc_layers()`: conv/ReLU/noise blocks, then linear/ReLU/noise
+blocks, as SteeringNet does) the passes run as a functional forward with explicit dtype and masks drawn
+in float32 in a fixed order, so every method and precision sees the same masks from the same seed.
+Methods:
 
 - `batched`: the first convolution (deterministic) runs once per frame, every later layer on all rows.
 - `factored`: with per-channel (spatial) noise on conv1's output, conv2 of a masked input is the
   mask-weighted sum of conv2's per-input-channel partial convolutions; the partials cost one conv2 per
   frame, and each pass then costs a (T x C) @ (C x H*W*O) product instead of a full conv2.
-- `auto`: `factored` where it applies, else `batched`.
+- `auto`: `factored` where it applies, else `batched`; for a network without declared blocks, the generic
+  path (the batch repeated through the module with its own dropout layers), said once in the log.
 
-Other networks fall back to repeating the batch through the module with its own dropout layers.
+An explicit `batched` or `factored` that cannot run is an error, never a silent fallback.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import weakref
 from dataclasses import dataclass
 
@@ -27,16 +30,8 @@ from torch import nn
 
 from bayesdrive.dropout import StochasticDropout, mc_dropout
 
+log = logging.getLogger(__name__)
 METHODS = ("auto", "batched", "factored")
-
-
-@dataclass(frozen=True)
-class Predictive:
-    """Predictive moments per frame; `var` is the population variance over the T samples."""
-
-    mean: torch.Tensor
-    var: torch.Tensor
-    samples: torch.Tensor  # (T, B)
 
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
@@ -68,41 +63,23 @@ class Layer:
     noise: StochasticDropout | None
 
 
-def _noise_of(module: nn.Module) -> StochasticDropout | None | bool:
-    """The noise module, None for Identity, False when the block is not understood."""
+def noise_of(module: nn.Module) -> StochasticDropout | None:
+    """A block's noise module: None for Identity or keep probability 1 (no noise)."""
     if isinstance(module, StochasticDropout):
         return module if module.keep_prob < 1.0 else None
-    return None if isinstance(module, nn.Identity) else False
+    if isinstance(module, nn.Identity):
+        return None
+    raise TypeError(f"a block's noise must be a StochasticDropout or Identity, got {type(module).__name__}")
 
 
-def _blocks(seq: nn.Sequential, op_type: type) -> list[Layer] | None:
-    mods = list(seq)
-    if len(mods) % 3:
-        return None
-    layers = []
-    for op, act, drop in zip(mods[0::3], mods[1::3], mods[2::3], strict=True):
-        noise = _noise_of(drop)
-        if not isinstance(op, op_type) or not isinstance(act, nn.ReLU) or noise is False:
-            return None
-        layers.append(Layer(op, True, noise))  # type: ignore[arg-type]
-    return layers
+def declared_layers(net: nn.Module) -> list[Layer] | None:
+    """The blocks a network declares (`mc_layers()`: convs, then linears), or None where it declares none."""
+    declare = getattr(net, "mc_layers", None)
+    return None if declare is None else list(declare())
 
 
-def parse_layers(net: nn.Module) -> tuple[list[Layer], list[Layer]] | None:
-    """(conv layers, linear layers) of a SteeringNet-shaped module, or None for any other network."""
-    features, head = getattr(net, "features", None), getattr(net, "head", None)
-    if not isinstance(features, nn.Sequential) or not isinstance(head, nn.Sequential) or len(head) < 2:
-        return None
-    convs = _blocks(features, nn.Conv2d)
-    mods = list(head)
-    if not convs or not isinstance(mods[0], nn.Flatten) or not isinstance(mods[-1], nn.Linear):
-        return None
-    fcs = _blocks(nn.Sequential(*mods[1:-1]), nn.Linear)
-    if fcs is None:
-        return None
-    if any(c.op.padding_mode != "zeros" or isinstance(c.op.padding, str) for c in convs):
-        return None
-    return convs, [*fcs, Layer(mods[-1], False, None)]
+def _convs(layers: list[Layer]) -> list[Layer]:
+    return [layer for layer in layers if isinstance(layer.op, nn.Conv2d)]
 
 
 def factored_applies(convs: list[Layer]) -> bool:
@@ -113,17 +90,26 @@ def factored_applies(convs: list[Layer]) -> bool:
     return noise is None or noise.per_channel
 
 
+_FELL_BACK: set[str] = set()
+
+
 def resolve_method(method: str, net: nn.Module) -> str:
-    """The method that runs: `auto` -> factored where it applies; `generic` for non-SteeringNet nets."""
+    """The method that runs: `auto` -> factored where it applies, `generic` for nets declaring no blocks."""
     if method not in METHODS:
         raise ValueError(f"mc.method must be one of {', '.join(METHODS)}, got {method!r}")
-    layout = parse_layers(net)
-    if layout is None:
+    layers = declared_layers(net)
+    if layers is None:
+        if method != "auto":
+            raise ValueError(f"mc.method={method} needs a network that declares its blocks (mc_layers)")
+        name = type(net).__name__
+        if name not in _FELL_BACK:
+            _FELL_BACK.add(name)
+            log.info("mc.method=auto: %s declares no blocks, sampling through its own modules", name)
         return "generic"
-    if method == "factored" and not factored_applies(layout[0]):
+    if method == "factored" and not factored_applies(_convs(layers)):
         raise ValueError("mc.method=factored needs per-channel (spatial) dropout on the conv layers")
     if method == "auto":
-        return "factored" if factored_applies(layout[0]) else "batched"
+        return "factored" if factored_applies(_convs(layers)) else "batched"
     return method
 
 
@@ -342,8 +328,7 @@ def mc_samples(
         raise ValueError(f"mc.chunk must be >= 1, got {chunk}")
     run = resolve_method(method, net)
     dtype = resolve_precision(precision, x.device)
-    layout = parse_layers(net) if run != "generic" else None
-    layers = None if layout is None else layout[0] + layout[1]
+    layers = declared_layers(net) if run != "generic" else None
     frames_per_chunk = max(1, chunk // samples)
     copies_per_chunk = min(samples, chunk)
     outputs = []
@@ -361,16 +346,3 @@ def mc_samples(
             parts.append(out.view(xs.shape[0], copies))
         outputs.append(torch.cat(parts, dim=1))
     return torch.cat(outputs, dim=0).t().contiguous()
-
-
-def naive_samples(net: nn.Module, x: torch.Tensor, samples: int) -> torch.Tensor:
-    """The textbook MC dropout: a Python loop of T fp32 forwards of the batch. Reference for speed only."""
-    with torch.no_grad(), mc_dropout(net):
-        return torch.stack([net(x).reshape(-1).float() for _ in range(samples)])
-
-
-def moments(samples: torch.Tensor, tau_inv: float = 0.0) -> Predictive:
-    """Mean and population variance (1/T) over dim 0, plus a homoscedastic noise term `tau_inv`."""
-    mean = samples.mean(dim=0)
-    var = samples.var(dim=0, unbiased=False) + tau_inv
-    return Predictive(mean=mean, var=var, samples=samples)

@@ -13,20 +13,18 @@ from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
 from bayesdrive.data.vehicle import Vehicle
 from bayesdrive.metrics.recalibration import Recalibration
+from bayesdrive.predictor import Predictor
 
 ROAD_SEED = 3  # a road that curves both ways in its first 200 m
 
 
-class BrokenModule(torch.nn.Module):
+class BrokenPredictor(Predictor):
     """A 'network' that always predicts a hard left turn and knows it is unsure (Var = 1e-2)."""
 
     def __init__(self) -> None:
-        super().__init__()
-        self.mc: dict[str, Any] = {"samples": 1}
-        self.register_buffer("label_scale", torch.tensor(0.02))
-        self.recalibration = Recalibration()  # the raw variance
+        super().__init__(torch.nn.Identity(), torch.tensor(0.02), Recalibration())  # the raw variance
 
-    def predictive(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def raw(self, x: torch.Tensor, samples: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         return torch.full((len(x),), 0.05), torch.full((len(x),), 1e-2)
 
 
@@ -54,7 +52,7 @@ def make_episode(
 
 
 def broken() -> NetworkPerception:
-    return NetworkPerception(BrokenModule(), samples=1)
+    return NetworkPerception(BrokenPredictor(), samples=1)
 
 
 def max_offset(trace: dict[str, np.ndarray]) -> float:

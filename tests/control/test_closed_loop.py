@@ -51,7 +51,7 @@ def _network() -> NetworkPerception:
     torch.manual_seed(0)
     module = SteeringModule(SteeringNet(dropout_kind="spatial"), optimizer=torch.optim.SGD, mc={"samples": 3})
     module.set_label_statistics(0.0, 0.02)
-    return NetworkPerception(module, samples=3)
+    return NetworkPerception(module.predictor, samples=3)
 
 
 def test_same_seed_same_episode_with_mc_dropout():

@@ -41,14 +41,14 @@ def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
             label_scale=float(cfg.perception.oracle.label_scale),
         )
         return oracle, tuple(int(v) for v in cfg.sim.image_size)  # type: ignore[return-value]
-    from bayesdrive.checkpoints import checkpoint_config, load_module
+    from bayesdrive.checkpoints import checkpoint_config, load_predictor
 
     path = Path(str(cfg.ckpt))
     if not path.is_file():
         raise ConfigError(f"ckpt: no checkpoint file at {path} (ckpt=null drives with the oracle perception)")
     data = checkpoint_config(path)["data"]
     shape, color = data["image_shape"], str(data.get("color", "rgb"))
-    perception = NetworkPerception(load_module(path), int(cfg.perception.samples), color=color)
+    perception = NetworkPerception(load_predictor(path), int(cfg.perception.samples), color=color)
     return perception, (int(shape[1]), int(shape[2]))
 
 

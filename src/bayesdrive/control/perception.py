@@ -1,6 +1,6 @@
 """What the car believes about the road: predictive mean and variance of the curvature (1/m) per frame.
 
-`NetworkPerception` runs a trained SteeringModule with MC dropout on the camera frame.
+`NetworkPerception` asks a trained network's `Predictor` (MC dropout) about the camera frame.
 `OraclePerception` (`ckpt=null`) needs no training: it knows the true curvature and errs by a
 persistent Gaussian error whose variance it reports honestly, one variance per condition (small in
 clear weather, large at night or in fog), so the blend and the hand-over can be studied without a
@@ -18,6 +18,7 @@ import torch
 
 from bayesdrive.config import ConfigError
 from bayesdrive.data.preprocess import to_color
+from bayesdrive.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
 
@@ -76,28 +77,25 @@ class OraclePerception:
 
 
 class NetworkPerception:
-    """MC-dropout predictive of a trained module: T = `samples` passes per frame, variance as recalibrated."""
+    """The predictive of a trained network: T = `samples` passes per frame, variance as recalibrated."""
 
-    def __init__(self, module: torch.nn.Module, samples: int, batch: int = 256, color: str = "rgb") -> None:
+    def __init__(self, predictor: Predictor, samples: int, batch: int = 256, color: str = "rgb") -> None:
         if samples < 1:
             raise ConfigError(f"perception.samples must be >= 1, got {samples!r}")
         self.color = color  # the colour space the network was trained in (data.color)
-        self.module = module.eval()
-        self.module.mc["samples"] = int(samples)
+        self.predictor = predictor
+        self.samples = int(samples)
         self.batch = batch
-        self.label_scale = float(module.label_scale)
-        self.recalibration = module.recalibration  # the variance map fitted on the run's validation split
+        self.label_scale = float(predictor.label_scale)
 
     def reset(self, seed: int, dt: float) -> None:
         torch.manual_seed(derived_seed(seed, "drive-mc"))
 
-    @torch.no_grad()
     def predict(
         self, frames: np.ndarray, truth: np.ndarray, conditions: list[str]
     ) -> tuple[np.ndarray, np.ndarray]:
-        means, variances = [], []
-        for start in range(0, len(frames), self.batch):
-            mean, var = self.module.predictive(to_tensor(frames[start : start + self.batch], self.color))
-            means.append(mean.double().numpy())
-            variances.append(var.double().numpy())
-        return np.concatenate(means), self.recalibration.variance(np.concatenate(variances))
+        parts = [
+            self.predictor.predict(to_tensor(frames[start : start + self.batch], self.color), self.samples)
+            for start in range(0, len(frames), self.batch)
+        ]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])

@@ -211,9 +211,6 @@ class DrivingDataModule(pl.LightningDataModule):
     def test_dataloader(self) -> DataLoader:
         return self._loader("test", train=False)
 
-    def predict_dataloader(self) -> DataLoader:
-        return self._loader("test", train=False)
-
     def write_report(self, output_dir: str | Path) -> dict[str, object]:
         """`data/` of the run: label histograms (json + png), split and condition counts, skipped frames."""
         self.setup()

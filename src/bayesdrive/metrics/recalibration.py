@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import torch
 from scipy.optimize import minimize_scalar
 from scipy.special import ndtr
 
@@ -25,6 +26,11 @@ from bayesdrive.metrics.uncertainty import CALIBRATION_LEVELS, gaussian_nll, spl
 
 METHODS = ("none", "tau", "scale", "isotonic")
 GAUSSIAN_ONLY = ("nll", "z_abs", "z_sq")
+
+
+def scaled_variance(var: torch.Tensor, var_scale: float, tau_inv: float) -> torch.Tensor:
+    """var_scale * Var + tau: where the MC variance meets its fitted map (arrays, tensors, TorchScript)."""
+    return var_scale * var + tau_inv
 
 
 @dataclass(frozen=True)
@@ -36,7 +42,7 @@ class Recalibration:
     knots: tuple[list[float], list[float]] | None = field(default=None, repr=False)
 
     def variance(self, var: np.ndarray) -> np.ndarray:
-        return self.var_scale * np.asarray(var, dtype=np.float64) + self.tau_inv
+        return scaled_variance(np.asarray(var, dtype=np.float64), self.var_scale, self.tau_inv)  # type: ignore[arg-type, return-value]
 
     def pit(self, target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
         """Probability integral transform F(y) of each frame under the recalibrated predictive CDF."""

@@ -13,20 +13,21 @@ import torch
 from torch import nn
 from torchmetrics import MeanMetric
 
+from bayesdrive.config import MCConfig
 from bayesdrive.dropout import stochastic_layers
 from bayesdrive.metrics import PredictionGatherer, baseline_rmse, split_curves
 from bayesdrive.metrics.recalibration import METHODS, Recalibration, fit_recalibration
-from bayesdrive.sampling import mc_samples
+from bayesdrive.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
 Batch = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
 
 
 class SteeringModule(pl.LightningModule):
-    """Trains on MSE of curvature; every validation, test and predict pass is an MC-dropout pass.
+    """Trains on MSE of curvature; every validation and test pass is an MC-dropout pass of its `predictor`.
 
     Validation inside `fit` uses `mc.val_samples` passes (it only feeds the loss curve and
-    checkpointing); `validate`, `test` and `predict` use `mc.samples`. Random streams are re-seeded
+    checkpointing); `validate` and `test` use `mc.samples`. Random streams are re-seeded
     from (seed, stage, epoch, rank) at the start of every epoch, so a resumed run repeats the masks of
     an uninterrupted one.
     """
@@ -36,7 +37,7 @@ class SteeringModule(pl.LightningModule):
         net: nn.Module,
         optimizer: Callable[..., torch.optim.Optimizer],
         scheduler: Callable[..., Any] | None = None,
-        mc: dict[str, Any] | None = None,
+        mc: MCConfig | dict[str, Any] | None = None,
         seed: int = 0,
         dropout_warmup_steps: int = 0,
         channels_last: bool = False,
@@ -45,21 +46,11 @@ class SteeringModule(pl.LightningModule):
         self.save_hyperparameters(logger=False, ignore=["net", "optimizer", "scheduler"])
         self.net = net
         self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
-        self.mc = {
-            "samples": 50,
-            "val_samples": 10,
-            "chunk": 512,
-            "tau_inv": 0.0,
-            "recalibration": "none",
-            "precision": "fp32",
-            "channels_last": False,
-            "method": "auto",
-            "compile": False,
-        } | dict(mc or {})
+        self.mc = mc if isinstance(mc, MCConfig) else MCConfig(**(mc or {}))
         self.seed = seed
         self.dropout_warmup_steps = int(dropout_warmup_steps)
         self.channels_last = bool(channels_last)
-        self.recalibration = Recalibration(tau_inv=float(self.mc["tau_inv"]))
+        self.recalibration = Recalibration(tau_inv=self.mc.tau_inv)
         self.recalibrations: dict[str, Recalibration] = {}  # every method, fitted on the final validation
         self.train_loss = MeanMetric()
         self.gatherers = nn.ModuleDict({s: PredictionGatherer() for s in ("val", "test")})
@@ -83,27 +74,15 @@ class SteeringModule(pl.LightningModule):
 
     # ---- sampling -------------------------------------------------------------------------------
     @property
-    def samples(self) -> int:
-        """T for the current stage; 1 for a deterministic network."""
-        if not getattr(self.net, "stochastic", True):
-            return 1
-        fitting = self._trainer is not None and self.trainer.state.fn == "fit"
-        return int(self.mc["val_samples"] if fitting else self.mc["samples"])
+    def predictor(self) -> Predictor:
+        """The predictive of the net as it is now: its label scale, variance map and sampler settings."""
+        return Predictor(self.net, self.label_scale, self.recalibration, self.mc)
 
-    def predictive(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Predictive mean and epistemic (population) variance over T MC-dropout samples."""
-        s = mc_samples(
-            self.net,
-            x,
-            self.samples,
-            chunk=int(self.mc["chunk"]),
-            precision=str(self.mc["precision"]),
-            channels_last=bool(self.mc["channels_last"]),
-            method=str(self.mc["method"]),
-            compile=bool(self.mc["compile"]),
-        )
-        s = s * self.label_scale
-        return s.mean(0), s.var(0, unbiased=False)
+    @property
+    def samples(self) -> int:
+        """T for the current stage: `mc.val_samples` inside fit, else `mc.samples`."""
+        fitting = self._trainer is not None and self.trainer.state.fn == "fit"
+        return self.mc.val_samples if fitting else self.mc.samples
 
     def _reseed(self, stage: str) -> None:
         torch.manual_seed(derived_seed(self.seed, stage, self.current_epoch, self.global_rank))
@@ -161,12 +140,9 @@ class SteeringModule(pl.LightningModule):
     def on_test_epoch_start(self) -> None:
         self._reseed("test")
 
-    def on_predict_epoch_start(self) -> None:
-        self._reseed("predict")
-
     def _evaluation_step(self, batch: Batch, stage: str) -> None:
         x, y, index = batch
-        mean, var = self.predictive(x)
+        mean, var = self.predictor.raw(x, self.samples)
         self.gatherers[stage].update(index, y, mean, var)
 
     def validation_step(self, batch: Batch, batch_idx: int) -> None:
@@ -174,12 +150,6 @@ class SteeringModule(pl.LightningModule):
 
     def test_step(self, batch: Batch, batch_idx: int) -> None:
         self._evaluation_step(batch, "test")
-
-    def predict_step(self, batch: Batch, batch_idx: int) -> dict[str, torch.Tensor]:
-        x, _, index = batch
-        mean, var = self.predictive(x)
-        var = torch.as_tensor(self.recalibration.variance(var.cpu().numpy()), dtype=mean.dtype)
-        return {"index": index, "mean": mean, "var": var}
 
     def on_validation_epoch_end(self) -> None:
         self._summarise("val")
@@ -193,9 +163,9 @@ class SteeringModule(pl.LightningModule):
         fitting = self.trainer.state.fn == "fit"
         target, mean, raw_var = arrays["target"], arrays["mean"], arrays["var"]
         if stage == "val" and not fitting:
-            tau = float(self.mc["tau_inv"])
+            tau = self.mc.tau_inv
             self.recalibrations = {m: fit_recalibration(m, target, mean, raw_var, tau) for m in METHODS}
-            self.recalibration = self.recalibrations[str(self.mc["recalibration"])]
+            self.recalibration = self.recalibrations[self.mc.recalibration]
         var = self.recalibration.variance(raw_var)
         metrics = self.recalibration.metrics(target, mean, raw_var) | {
             "tau_inv": self.tau_inv,

@@ -8,6 +8,7 @@ import torch
 from torch import nn
 
 from bayesdrive.dropout import make_dropout, stochastic_layers
+from bayesdrive.sampling import Layer, noise_of
 
 
 def _conv_out(size: int, kernel: int, stride: int) -> int:
@@ -18,7 +19,7 @@ class SteeringNet(nn.Module):
     """5 conv layers (5x5, strides 2,1,2,1,2) and 4 FC layers to one output, dropout after each hidden layer.
 
     `features` (the conv stack) and `head` (the FC stack) are kept apart so samplers can reuse the
-    deterministic first convolution across MC samples.
+    deterministic first convolution across MC samples; `mc_layers` declares the blocks they run.
     """
 
     def __init__(
@@ -72,6 +73,16 @@ class SteeringNet(nn.Module):
                 nn.init.zeros_(m.bias)
         last = self.head[-1]
         nn.init.normal_(last.weight, std=1.0 / last.in_features**0.5)
+
+    def mc_layers(self) -> list[Layer]:
+        """Each affine op with its ReLU and noise, in forward order: what the fast samplers and export run."""
+        convs, head = list(self.features), list(self.head)[1:-1]
+        blocks = [
+            Layer(op, True, noise_of(drop))
+            for mods in (convs, head)
+            for op, drop in zip(mods[0::3], mods[2::3], strict=True)
+        ]
+        return [*blocks, Layer(self.head[-1], False, None)]
 
     @property
     def stochastic(self) -> bool:

@@ -1,0 +1,83 @@
+"""The predictive distribution of a trained network: what training, evaluation, driving and export ask.
+
+A `Predictor` holds the network, the label scale it regresses in, the variance map fitted on the run's
+validation split and the typed sampler settings, and answers "MC samples, mean and variance for these
+frames" in 1/m. It is the place a later uncertainty method plugs in: the callers only see samples and
+moments. `checkpoints.load_predictor` builds one from a checkpoint; `SteeringModule.predictor` from a
+module in training.
+"""
+
+from __future__ import annotations
+
+from typing import TypeVar
+
+import numpy as np
+import torch
+from torch import nn
+
+from bayesdrive.config import SamplerConfig
+from bayesdrive.metrics.recalibration import Recalibration
+from bayesdrive.sampling import mc_samples
+
+Array = TypeVar("Array", torch.Tensor, np.ndarray)
+
+
+def tensor_moments(samples: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean and population variance (1/T) over the passes (dim 0); TorchScript compiles it for export."""
+    return samples.mean(0), samples.var(0, unbiased=False)
+
+
+def moments(samples: Array) -> tuple[Array, Array]:
+    """Mean and population variance (1/T) over the passes (dim 0), for tensors and arrays alike."""
+    if isinstance(samples, torch.Tensor):
+        return tensor_moments(samples)
+    return samples.mean(0), samples.var(0)
+
+
+class Predictor:
+    """MC-dropout predictive of `net`: samples (T, B), mean and variance in 1/m, variance recalibrated."""
+
+    def __init__(
+        self,
+        net: nn.Module,
+        label_scale: torch.Tensor | float = 1.0,
+        recalibration: Recalibration | None = None,
+        mc: SamplerConfig | None = None,
+    ) -> None:
+        self.net = net
+        self.label_scale = label_scale  # the module's buffer, if any: it follows set_label_statistics
+        self.recalibration = recalibration or Recalibration()
+        self.mc = mc or SamplerConfig()
+
+    @property
+    def stochastic(self) -> bool:
+        return bool(getattr(self.net, "stochastic", True))
+
+    def passes(self, samples: int | None = None) -> int:
+        """T: `samples`, else `mc.samples`; one pass for a deterministic network."""
+        return int(samples or self.mc.samples) if self.stochastic else 1
+
+    @torch.no_grad()
+    def samples(self, x: torch.Tensor, samples: int | None = None) -> torch.Tensor:
+        """(T, B) stochastic outputs in 1/m, float32."""
+        mc = self.mc
+        s = mc_samples(
+            self.net,
+            x,
+            self.passes(samples),
+            chunk=mc.chunk,
+            precision=mc.precision,
+            channels_last=mc.channels_last,
+            method=mc.method,
+            compile=mc.compile,
+        )
+        return s * self.label_scale
+
+    def raw(self, x: torch.Tensor, samples: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Predictive mean and raw (unrecalibrated) MC variance per frame."""
+        return moments(self.samples(x, samples))
+
+    def predict(self, x: torch.Tensor, samples: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and recalibrated variance per frame, float64 arrays."""
+        mean, var = self.raw(x, samples)
+        return mean.double().numpy(), self.recalibration.variance(var.double().numpy())
