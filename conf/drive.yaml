@@ -1,12 +1,15 @@
 # Main config of `python drive.py`: shared control in closed loop (task=episode) or on a log (task=replay).
 # Groups: control (share rule: variance, sigma, smooth), human (expert, noisy, delayed, inattentive),
-# vehicle (generic, mkz, prius), data (the log source of task=replay). See docs/CONTROL.md.
+# vehicle (generic, mkz, prius), data (the log source of task=replay), logger (none, wandb), paths.
+# Schema and range checks: bayesdrive.config.DriveConfig. See docs/CONTROL.md.
 defaults:
+  - drive_schema
   - _self_
   - control: variance
   - human: noisy
   - vehicle: generic
   - data: synthetic
+  - logger: none
   - paths: default
   - hydra: default
 
@@ -29,8 +32,10 @@ sim:
   # [start time s, condition] (clear, night, fog): the mid-episode switch shows the hand-over.
   conditions: [[0, clear], [15, night]]
 
+mc:                           # the network's MC-dropout sampler (bayesdrive.config.SamplerConfig)
+  samples: 20                 # T passes per frame
+
 perception:
-  samples: 20                 # MC-dropout passes T per frame (network)
   oracle:
     var: {clear: 1.0e-6, night: 4.0e-4, fog: 2.0e-4}   # (1/m)^2, reported and realised
     correlation_s: 1.0
@@ -46,11 +51,6 @@ replay:
   split: test
   hz: null                    # null: from the log's time stamps
   kappas: [0, 0.1, 0.3, 1, 3, 10, 30, inf]
-
-wandb:
-  enabled: false
-  project: bayesdrive
-  mode: null                  # null: WANDB_MODE, else online with an API key, else offline
 
 hydra:
   callbacks:

@@ -1,15 +1,20 @@
-"""Structured-config schemas: Hydra checks types on merge, `validate` checks ranges.
+"""Structured-config schemas of the three apps: Hydra checks types on merge, `validate` checks ranges.
 
-Registering the schemas happens on import; `train.py` imports this module before Hydra composes.
+One dialect: `train.yaml`, `evaluate.yaml` and `drive.yaml` each start from their schema
+(`train_schema`, `evaluate_schema`, `drive_schema`) and share the groups `paths`, `logger` (`logger=wandb`
+logs any app's job to W&B), `human` (the simulated driver) and the `mc` node (`SamplerConfig`: how the
+MC-dropout passes run, its defaults held here once). Errors are one line naming the key.
+Registering the schemas happens on import; each app imports this module before Hydra composes.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf
 
 from bayesdrive.dropout import KINDS
 from bayesdrive.metrics.recalibration import METHODS as RECALIBRATIONS
@@ -115,22 +120,94 @@ class TrainConfig:
     trial: Any = None  # set by the Optuna sweeper: {storage, study_name, number}
 
 
+# ---- drive.py ---------------------------------------------------------------------------------------
+# Values of these sections live in conf/drive.yaml and conf/control; the schema holds types and ranges.
+@dataclass
+class SimConfig:
+    """The closed-loop episode."""
+
+    hz: float = MISSING
+    duration_s: float = MISSING
+    speed_mps: float = MISSING
+    max_wheel_rate_deg_s: float = MISSING
+    half_width_m: float = MISSING
+    departure_m: float = MISSING
+    abort_m: float = MISSING
+    road_seed: int = MISSING
+    image_size: list[int] = MISSING
+    conditions: Any = MISSING  # [[start time s, condition], ...]
+
+
+@dataclass
+class InterventionConfig:
+    threshold: float = MISSING
+    steps: int = MISSING
+
+
+@dataclass
+class ControlConfig:
+    """The share rule (conf/control); kappa is unitless: Var is first divided by `var_unit`."""
+
+    kappa: float = MISSING
+    share: str = MISSING
+    var_unit: float | None = None
+    net_feedback: bool = MISSING
+    feedback: Any = MISSING
+    intervention: InterventionConfig = field(default_factory=InterventionConfig)
+
+
+@dataclass
+class OutputConfig:
+    plot: bool = MISSING
+    animation: bool = MISSING
+    animation_every: int = MISSING
+    animation_scale: int = MISSING
+
+
+@dataclass
+class ReplayConfig:
+    split: str = MISSING
+    hz: float | None = MISSING  # null: from the log's time stamps
+    kappas: list[float] = MISSING
+
+
+DRIVE_TASKS = ("episode", "replay")
+
+
+@dataclass
+class DriveConfig:
+    task_name: str = "drive"
+    task: str = "episode"
+    seed: int = 0
+    ckpt: str | None = None
+    sim: SimConfig = field(default_factory=SimConfig)
+    perception: Any = None  # the oracle's variances (ckpt=null)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    mc: SamplerConfig = field(default_factory=SamplerConfig)
+    human: Any = None
+    vehicle: Any = None
+    data: Any = None
+    logger: Any = None
+    callbacks: Any = None
+    paths: Any = None
+
+
 def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
+    cs.store(name="drive_schema", node=DriveConfig)
 
 
-def validate(cfg: DictConfig) -> None:
-    """Range checks of every schema'd section (type checks already happened on merge)."""
-    for key in ("dropout", "mc"):
+def check_sections(cfg: DictConfig, keys: Iterable[str]) -> None:
+    """Run the range checks (`__post_init__`) of these schema'd sections."""
+    for key in keys:
         OmegaConf.to_object(cfg[key])
+
+
+def _check_common(cfg: DictConfig) -> None:
     _check(cfg.seed >= 0, "seed", ">= 0", cfg.seed)
-    _check(
-        cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
-        "mc.method",
-        "auto or batched with per-element dropout (factored needs spatial)",
-        cfg.mc.method,
-    )
     wandb_mode = OmegaConf.select(cfg, "logger.wandb.mode")
     _check(
         wandb_mode in (None, "online", "offline", "disabled"),
@@ -138,6 +215,32 @@ def validate(cfg: DictConfig) -> None:
         "online, offline, disabled or null (null: WANDB_MODE, else online with an API key)",
         wandb_mode,
     )
+
+
+def validate(cfg: DictConfig) -> None:
+    """Range checks of `train.py`'s schema'd sections (type checks already happened on merge)."""
+    check_sections(cfg, ("dropout", "mc"))
+    _check_common(cfg)
+    _check(
+        cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
+        "mc.method",
+        "auto or batched with per-element dropout (factored needs spatial)",
+        cfg.mc.method,
+    )
+
+
+def validate_drive(cfg: DictConfig) -> None:
+    """Range checks of `drive.py`'s schema'd sections."""
+    _check(cfg.task in DRIVE_TASKS, "task", f"one of {', '.join(DRIVE_TASKS)}", cfg.task)
+    check_sections(cfg, ("mc",))
+    _check_common(cfg)
+    for key in ("departure_m", "abort_m", "half_width_m"):
+        _check(cfg.sim[key] > 0, f"sim.{key}", "> 0", cfg.sim[key])
+    inter = cfg.control.intervention
+    _check(0 <= inter.threshold <= 1, "control.intervention.threshold", "in [0, 1]", inter.threshold)
+    _check(inter.steps >= 0, "control.intervention.steps", ">= 0", inter.steps)
+    every = cfg.output.animation_every
+    _check(every >= 1, "output.animation_every", ">= 1", every)
 
 
 register()

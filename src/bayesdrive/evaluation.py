@@ -24,12 +24,12 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from bayesdrive.analysis.figures import metric_curve
 from bayesdrive.checkpoints import load_module
 from bayesdrive.config import ConfigError
 from bayesdrive.control import blend, human_share
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.data.cache import cache_key
+from bayesdrive.figures import metric_curve
 from bayesdrive.metrics import split_metrics
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from planted import write_job
 
-from bayesdrive.analysis import figures, plots
+from bayesdrive import figures
+from bayesdrive.analysis import plots
 from bayesdrive.analysis.compare import compare
 
 

@@ -120,7 +120,7 @@ def test_wandb_offline_run_holds_the_episode(tmp_path, monkeypatch):
     from bayesdrive.tracking import offline_runs, read_offline_run
 
     monkeypatch.setenv("WANDB_MODE", "offline")
-    run_drive(tmp_path, *SHORT, "wandb.enabled=true", "sim.duration_s=1")
+    run_drive(tmp_path, *SHORT, "logger=wandb", "sim.duration_s=1")
     (run_dir,) = offline_runs(tmp_path)
     run = read_offline_run(run_dir)
     assert run.job_type == "episode"
@@ -207,7 +207,7 @@ def test_trained_checkpoint_drives_and_replays(tmp_path, make_config):
         tmp_path / "drive",
         f"ckpt={ckpt}",
         "sim.duration_s=0.5",
-        "perception.samples=3",
+        "mc.samples=3",
         "output.animation_every=1",
     )
     assert episode["perception"] == "network" and episode["episode"]["steps"] == 10
@@ -216,7 +216,7 @@ def test_trained_checkpoint_drives_and_replays(tmp_path, make_config):
         tmp_path / "replay",
         "task=replay",
         f"ckpt={ckpt}",
-        "perception.samples=3",
+        "mc.samples=3",
         *world,
         "replay.kappas=[0,inf]",
     )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bayesdrive.analysis.figures import reliability_curve
+from bayesdrive.figures import reliability_curve
 from bayesdrive.tracking.media import evaluation_figures, figure_image, frame_conditions, prediction_rows
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from bayesdrive.analysis.figures import reliability_curve
+from bayesdrive.figures import reliability_curve
 from bayesdrive.tracking import log_report, offline_runs, read_offline_run, report_spec
 from bayesdrive.tracking.report import build_report, csv_table, markdown_tables
 

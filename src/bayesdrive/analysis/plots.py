@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from bayesdrive.analysis import figures
+from bayesdrive import figures
 from bayesdrive.analysis.compare import Comparison
 from bayesdrive.analysis.jobs import Job
 

@@ -9,7 +9,6 @@ runs without training.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from pathlib import Path
 from typing import Any
@@ -18,18 +17,19 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from bayesdrive.config import ConfigError
+from bayesdrive.config import ConfigError, SamplerConfig, validate_drive
 from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman
 from bayesdrive.control.metrics import by_condition, episode_metrics
 from bayesdrive.control.perception import NetworkPerception, OraclePerception, Perception
 from bayesdrive.control.plots import animation, trajectory_plot
+from bayesdrive.control.replay import replay_job
 from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
 from bayesdrive.records import atomic_write_json, job_record
+from bayesdrive.tracking.jobs import log_job
 
 log = logging.getLogger(__name__)
-TASKS = ("episode", "replay")
 
 
 def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
@@ -48,7 +48,8 @@ def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
         raise ConfigError(f"ckpt: no checkpoint file at {path} (ckpt=null drives with the oracle perception)")
     data = checkpoint_config(path)["data"]
     shape, color = data["image_shape"], str(data.get("color", "rgb"))
-    perception = NetworkPerception(load_predictor(path), int(cfg.perception.samples), color=color)
+    mc: SamplerConfig = OmegaConf.to_object(cfg.mc)  # type: ignore[assignment]
+    perception = NetworkPerception(load_predictor(path, mc), mc.samples, color=color)
     return perception, (int(shape[1]), int(shape[2]))
 
 
@@ -66,36 +67,26 @@ def build_human(cfg: DictConfig) -> SimulatedHuman:
         raise ConfigError(str(cause)) from err
 
 
-def _check(cfg: DictConfig) -> None:
-    if cfg.task not in TASKS:
-        raise ConfigError(f"task must be one of {', '.join(TASKS)}, got {cfg.task!r}")
-    for key in ("departure_m", "abort_m", "half_width_m"):
-        if not cfg.sim[key] > 0:
-            raise ConfigError(f"sim.{key} must be > 0, got {cfg.sim[key]!r}")
-    inter = cfg.control.intervention
-    if not 0 <= inter.threshold <= 1:
-        raise ConfigError(f"control.intervention.threshold must be in [0, 1], got {inter.threshold!r}")
-    if inter.steps < 0:
-        raise ConfigError(f"control.intervention.steps must be >= 0, got {inter.steps!r}")
-    if cfg.output.animation_every < 1:
-        raise ConfigError(f"output.animation_every must be >= 1, got {cfg.output.animation_every!r}")
-
-
 def drive(cfg: DictConfig) -> dict[str, Any]:
     """Run the job described by `cfg`; returns the record written to `metrics.json`."""
-    _check(cfg)
-    if cfg.task == "replay":
-        from bayesdrive.control.replay import replay_job
-
-        return replay_job(cfg)
-    return episode_job(cfg)
-
-
-def episode_job(cfg: DictConfig) -> dict[str, Any]:
+    validate_drive(cfg)
     started = time.time()
-    out = Path(cfg.paths.output_dir)
     perception, size = build_perception(cfg)
     rule = build_rule(cfg, perception)
+    job = replay_job if cfg.task == "replay" else episode_job
+    return job(cfg, perception, size, rule, build_human(cfg), started)
+
+
+def episode_job(
+    cfg: DictConfig,
+    perception: Perception,
+    size: tuple[int, int],
+    rule: ShareRule,
+    human: SimulatedHuman,
+    started: float,
+) -> dict[str, Any]:
+    """A closed-loop episode on a generated road; `size` is the camera frame (H, W) the perception takes."""
+    out = Path(cfg.paths.output_dir)
     sim = cfg.sim
     vehicle = hydra.utils.instantiate(cfg.vehicle)
     road = Road.generate(sim.speed_mps * sim.duration_s * 1.2 + 300.0, int(sim.road_seed))
@@ -104,7 +95,7 @@ def episode_job(cfg: DictConfig) -> dict[str, Any]:
         bicycle=Bicycle(vehicle, float(sim.speed_mps), float(sim.max_wheel_rate_deg_s)),
         camera=CarCamera(size=size, half_width_m=float(sim.half_width_m)),
         perception=perception,
-        human=build_human(cfg),
+        human=human,
         rule=rule,
         feedback=LaneFeedback(**cfg.control.feedback),
         net_feedback=bool(cfg.control.net_feedback),
@@ -145,7 +136,7 @@ def episode_job(cfg: DictConfig) -> dict[str, Any]:
         files=files,
         runtime_s=round(time.time() - started, 2),
     )
-    log_wandb(cfg, record, out)
+    log_job(cfg, record, out)
     atomic_write_json(out / "metrics.json", record)
     _print(record)
     return record
@@ -165,41 +156,3 @@ def _print(record: dict[str, Any]) -> None:
             f"  {name:6s} mean s {row['mean_share']:.3f}  mean var {row['mean_var']:.2e}  "
             f"mean |e| {row['mean_abs_offset_m']:.3f} m"
         )
-
-
-def log_wandb(cfg: DictConfig, record: dict[str, Any], out: Path) -> None:
-    """A W&B run of the job (mode, group and name as for training runs) with its numbers and media."""
-    if not cfg.wandb.enabled:
-        return
-    import wandb
-
-    from bayesdrive.tracking.wandb_logger import finish_stale_run, resolve_mode, run_group, run_name
-
-    mode, _ = resolve_mode(cfg.wandb.mode)
-    finish_stale_run()
-    run = wandb.init(
-        project=str(cfg.wandb.project),
-        mode=mode,
-        dir=str(out),
-        job_type=str(cfg.task),
-        group=run_group(out, str(cfg.task_name)),
-        name=run_name(),
-        config=OmegaConf.to_container(cfg, resolve=True),  # type: ignore[arg-type]
-    )
-    numbers = {
-        f"{cfg.task}/{k}": v
-        for k, v in record.get("episode", {}).items()
-        if isinstance(v, int | float) and math.isfinite(v)
-    }
-    for row in record.get("replay", []):
-        kappa = "inf" if math.isinf(row["kappa"]) else f"{row['kappa']:g}"
-        numbers |= {f"replay/kappa={kappa}/{k}": row[k] for k in ("rmse", "mae", "mean_share")}
-    media: dict[str, Any] = {}
-    files = record.get("files", {})
-    if "plot" in files:
-        media["plot"] = wandb.Image(str(out / files["plot"]))
-    if "animation" in files:
-        media["animation"] = wandb.Video(str(out / files["animation"]), format="gif")
-    run.log(numbers | media)
-    run.summary.update(numbers | {"status": record["status"]})
-    run.finish()

@@ -19,11 +19,14 @@ from omegaconf import DictConfig
 
 from bayesdrive.config import ConfigError
 from bayesdrive.control.blend import ShareRule
+from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.metrics import count_runs
+from bayesdrive.control.perception import Perception
 from bayesdrive.control.plots import replay_plot
 from bayesdrive.data.frames import FrameSet
 from bayesdrive.records import atomic_write_json, job_record
 from bayesdrive.seeding import derived_seed
+from bayesdrive.tracking.jobs import log_job
 
 
 def drive_order(frames: FrameSet, split: str) -> list[np.ndarray]:
@@ -88,14 +91,17 @@ def replay_rows(
     return rows
 
 
-def replay_job(cfg: DictConfig) -> dict[str, Any]:
-    from bayesdrive.control.driving import build_human, build_perception, log_wandb
-
-    started = time.time()
+def replay_job(
+    cfg: DictConfig,
+    perception: Perception,
+    size: tuple[int, int],
+    rule: ShareRule,
+    human: SimulatedHuman,
+    started: float,
+) -> dict[str, Any]:
+    """Every kappa of `replay.kappas` on the recorded drives of `data`, with `rule`'s share mode and unit."""
     out = Path(cfg.paths.output_dir)
-    perception, size = build_perception(cfg)
-    rule = ShareRule(kappa=0.0, mode=str(cfg.control.share), var_unit=1.0)  # checks the mode early
-    unit = perception.label_scale**2 if cfg.control.var_unit is None else float(cfg.control.var_unit)
+    unit = rule.var_unit
     datamodule = hydra.utils.instantiate(cfg.data)
     datamodule.setup()
     frames: FrameSet = datamodule.frames
@@ -104,7 +110,6 @@ def replay_job(cfg: DictConfig) -> dict[str, Any]:
             f"data gives {frames.frames.shape[1]}x{frames.frames.shape[2]} frames, the network "
             f"takes {size[0]}x{size[1]}"
         )
-    human = build_human(cfg)
     names_all = condition_names(frames.tags, len(frames.labels))
     parts: dict[str, list[np.ndarray]] = {"target": [], "mean": [], "var": [], "human": []}
     for n, idx in enumerate(drive_order(frames, str(cfg.replay.split))):
@@ -147,7 +152,7 @@ def replay_job(cfg: DictConfig) -> dict[str, Any]:
         files={"arrays": "replay.npz", "plot": "replay.png"},
         runtime_s=round(time.time() - started, 2),
     )
-    log_wandb(cfg, record, out)
+    log_job(cfg, record, out)
     atomic_write_json(out / "metrics.json", record)
     for r in rows:
         kappa = "inf" if math.isinf(r["kappa"]) else f"{r['kappa']:g}"

@@ -101,7 +101,7 @@ def finish_runs(trainer: pl.Trainer, record: dict[str, Any] | None, exit_code: i
         return
     import wandb
 
-    from bayesdrive.analysis.figures import loss_curves
+    from bayesdrive.figures import loss_curves
     from bayesdrive.tracking.media import figure_image
 
     payload: dict[str, Any] = {}

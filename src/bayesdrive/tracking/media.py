@@ -1,6 +1,6 @@
 """What one evaluation looks like in W&B: the uncertainty figures as images and a table of frames.
 
-The figures come from `bayesdrive.analysis.figures` (the same ones the sweep reports draw); they are
+The figures come from `bayesdrive.figures` (the same ones the sweep reports draw); they are
 rendered to PNG here because wandb's own Figure conversion needs pyplot, which the figures avoid.
 """
 
@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from PIL import Image
 
-from bayesdrive.analysis import figures
+from bayesdrive import figures
 
 log = logging.getLogger(__name__)
 

@@ -5,7 +5,8 @@ no global state, are safe in worker processes and are freed by garbage collectio
 `fig.savefig(path)` or pass the Figure to an image logger.
 
 Curve arguments accept either one curve dict (as in `metrics.json` `curves[split]["reliability"]`) or a
-mapping label -> curve dict, so one call overlays several dropout types.
+mapping label -> curve dict, so one call overlays several dropout types. Sweep reports (`analysis`), W&B
+media (`tracking`) and `evaluation` all draw from here, so this module imports none of them.
 """
 
 from __future__ import annotations
