@@ -7,17 +7,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-SUMMARY_METRICS = (
-    "rmse",
-    "mae",
-    "nll",
-    "mue",
-    "calibration_error",
-    "z_abs",
-    "coverage_95",
-    "spearman",
-    "ause",
-)
+from bayesdrive.metrics.registry import SUMMARY as SUMMARY_METRICS
 
 
 def _fmt(value: Any) -> str:

@@ -21,6 +21,7 @@ import yaml
 
 from bayesdrive.analysis import stats
 from bayesdrive.config import ConfigError
+from bayesdrive.metrics.registry import METRICS, metric
 
 if TYPE_CHECKING:
     from bayesdrive.analysis.jobs import Job
@@ -32,13 +33,15 @@ ALPHA = stats.ALPHA
 class Claim:
     text: str
     metric: str
-    better: str  # "lower" or "higher"
+    better: str = ""  # "lower" or "higher"; empty: the metric registry's direction
     a: dict[str, str] = field(default_factory=dict)
     b: dict[str, str] = field(default_factory=dict)
     reference: float | None = None  # a one-sample claim: each group of `a` against this value
     beside: str | None = None  # a second metric reported beside the verdict, e.g. another form of it
 
     def __post_init__(self) -> None:
+        if not self.better and self.metric.rsplit("/", 1)[-1] in METRICS:
+            object.__setattr__(self, "better", metric(self.metric).better)
         if self.better not in ("lower", "higher"):
             raise ConfigError(f"claim {self.text!r}: better must be lower or higher, got {self.better!r}")
         if self.reference is not None and self.b:

@@ -34,24 +34,9 @@ from bayesdrive.analysis.jobs import (
     load_jobs,
     sweep_progress,
 )
+from bayesdrive.metrics.registry import COMPARE
 
-METRICS = (
-    "test/rmse",
-    "test/nll",
-    "test/mue",
-    "test/mue_median",
-    "test/calibration_error",
-    "test/coverage_95",
-    "test/spearman",
-    "test/ause",
-    "test/sharpness",
-    "scarcity/test/density_spearman",
-    "val/rmse",
-    "convergence/epochs_to_converge",
-    "convergence/best_val_loss",
-    "convergence/val_loss_auc",
-    "runtime_s",
-)
+METRICS = COMPARE
 
 
 @dataclass

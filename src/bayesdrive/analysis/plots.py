@@ -16,9 +16,10 @@ from matplotlib.figure import Figure
 from bayesdrive import figures
 from bayesdrive.analysis.compare import Comparison
 from bayesdrive.analysis.jobs import Job
+from bayesdrive.metrics.registry import HEATMAP
 
 MAX_GROUPS = 10  # overlay at most this many groups in one figure
-HEATMAP_METRICS = ("test/rmse", "test/calibration_error", "convergence/epochs_to_converge")
+HEATMAP_METRICS = HEATMAP
 KEEP_CONV, KEEP_FC = "dropout.keep_prob.conv", "dropout.keep_prob.fc"
 SPLIT = "test"
 

@@ -14,11 +14,12 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from bayesdrive.metrics.registry import REPORT
 from bayesdrive.tracking.wandb_logger import resolve_mode
 
 log = logging.getLogger(__name__)
 
-METRICS = ("rmse", "nll", "mue", "calibration_error", "coverage_95", "spearman", "ause")
+METRICS = REPORT
 FIGURES = ("prediction_bands", "variance", "reliability", "sparsification")
 
 

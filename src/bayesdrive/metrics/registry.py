@@ -1,0 +1,70 @@
+"""Every reported metric once: its name, which way is better, its unit, and the views that show it.
+
+The console summary, the sweep comparison, the W&B report, the heat maps and evaluate's T curve all take
+their metric lists from here, so adding a metric (or a later uncertainty method's own) is one entry.
+Names are those of `split_metrics` (per split), `convergence_summary` and the job record.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Metric:
+    name: str
+    better: str  # lower | higher | nominal (a coverage: nearest its level)
+    unit: str  # "" for unitless
+    doc: str
+
+
+_ALL = (
+    Metric("rmse", "lower", "1/m", "root mean squared error of the predictive mean"),
+    Metric("mae", "lower", "1/m", "mean absolute error of the predictive mean"),
+    Metric("nll", "lower", "", "mean Gaussian negative log-likelihood"),
+    Metric("mue", "lower", "m", "mean uncertainty error mean(|y - mu| / Var) (the paper's)"),
+    Metric("mue_median", "lower", "m", "median of |y - mu| / Var"),
+    Metric("calibration_error", "lower", "", "mean |expected - observed| quantile coverage, 20 levels"),
+    Metric("z_abs", "nominal", "", "mean |z|; 0.798 for a calibrated Gaussian"),
+    Metric("z_sq", "nominal", "", "mean z^2; 1 for a calibrated Gaussian"),
+    Metric("coverage_68", "nominal", "", "fraction inside the central 68% interval"),
+    Metric("coverage_95", "nominal", "", "fraction inside the central 95% interval"),
+    Metric("spearman", "higher", "", "rank correlation of |error| and sigma"),
+    Metric("ause", "lower", "1/m", "area under the sparsification error"),
+    Metric("sharpness", "lower", "1/m", "sqrt(mean Var): how narrow the predictive is"),
+    Metric("density_spearman", "higher", "", "rank correlation of sigma and training-label scarcity"),
+    Metric("epochs_to_converge", "lower", "epochs", "epochs until the validation loss settles"),
+    Metric("best_val_loss", "lower", "1/m^2", "lowest validation MSE"),
+    Metric("best_epoch", "lower", "epochs", "the (1-based) epoch of the lowest validation loss"),
+    Metric("val_loss_auc", "lower", "", "area under the normalised validation-loss curve"),
+    Metric("runtime_s", "lower", "s", "wall time of the job"),
+)
+METRICS: dict[str, Metric] = {m.name: m for m in _ALL}
+
+
+def metric(key: str) -> Metric:
+    """The registered metric of a record key such as `test/rmse` or `scarcity/test/density_spearman`."""
+    return METRICS[key.rsplit("/", 1)[-1]]
+
+
+def _view(*keys: str) -> tuple[str, ...]:
+    for key in keys:
+        metric(key)  # every view names registered metrics only
+    return keys
+
+
+# The views: which metrics each output shows, in its order.
+SUMMARY = _view(
+    "rmse", "mae", "nll", "mue", "calibration_error", "z_abs", "coverage_95", "spearman", "ause"
+)  # fmt: skip
+REPORT = _view("rmse", "nll", "mue", "calibration_error", "coverage_95", "spearman", "ause")
+T_CURVE = _view("rmse", "nll", "calibration_error", "mue", "spearman", "ause")
+COMPARE = _view(
+    *(f"test/{m}" for m in ("rmse", "nll", "mue", "mue_median", "calibration_error", "coverage_95")),
+    *(f"test/{m}" for m in ("spearman", "ause", "sharpness")),
+    "scarcity/test/density_spearman",
+    "val/rmse",
+    *(f"convergence/{m}" for m in ("epochs_to_converge", "best_val_loss", "val_loss_auc")),
+    "runtime_s",
+)
+HEATMAP = _view("test/rmse", "test/calibration_error", "convergence/epochs_to_converge")
