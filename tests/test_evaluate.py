@@ -72,7 +72,7 @@ def test_the_cache_is_reused_and_extended(job: Path, tmp_path: Path, monkeypatch
 
 
 def test_kappa_curve_runs_from_network_to_human(job: Path, tmp_path: Path) -> None:
-    kappas = "kappa=[0,1e3,1e5,1e12]"
+    kappas = "kappa=[0,0.3,30,1e9]"  # unitless: Var in units of label_scale^2
     ideal = evaluation.evaluate(eval_config(tmp_path, job, kappas, "human.noise_std=0", "human.reaction_s=0"))
     k = ideal["checkpoints"][0]["kappa"]
     assert k["human_share"][0] == 0 and k["rmse"][0] == pytest.approx(k["rmse_network"])

@@ -185,12 +185,45 @@ class DriveConfig:
     output: OutputConfig = field(default_factory=OutputConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
-    mc: SamplerConfig = field(default_factory=SamplerConfig)
+    mc: MCConfig = field(default_factory=MCConfig)  # samples: T per frame; the checkpoint brings its map
     human: Any = None
     vehicle: Any = None
     data: Any = None
+    trainer: Any = None  # set by a log source's training recipe; unused here
     logger: Any = None
     callbacks: Any = None
+    paths: Any = None
+
+
+# ---- evaluate.py ------------------------------------------------------------------------------------
+@dataclass
+class EvaluateMCConfig(MCConfig):
+    """Training's `mc`, plus the T grid read off one draw and the seeded blocks it is drawn (and cached) in.
+
+    val_samples, tau_inv and recalibration are training's (a checkpoint brings its fitted map); they are
+    accepted so a log source's training recipe (conf/data/recipe) composes into every app alike.
+    """
+
+    t_grid: list[int] = MISSING
+    block: int = MISSING
+    cache: bool = MISSING
+
+
+@dataclass
+class EvaluateConfig:
+    """Values in conf/evaluate.yaml; kappa is unitless as in drive.py (control/recorded.py)."""
+
+    task_name: str = "evaluate"
+    ckpt: str = MISSING
+    split: str = MISSING
+    preprocess: str = MISSING
+    seed: int = 0
+    mc: EvaluateMCConfig = field(default_factory=EvaluateMCConfig)
+    kappa: list[float] = MISSING
+    human: Any = None
+    vehicle: Any = None
+    data: Any = None
+    trainer: Any = None  # set by a log source's training recipe; unused here
     paths: Any = None
 
 
@@ -198,6 +231,7 @@ def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
     cs.store(name="drive_schema", node=DriveConfig)
+    cs.store(name="evaluate_schema", node=EvaluateConfig)
 
 
 def check_sections(cfg: DictConfig, keys: Iterable[str]) -> None:
@@ -241,6 +275,21 @@ def validate_drive(cfg: DictConfig) -> None:
     _check(inter.steps >= 0, "control.intervention.steps", ">= 0", inter.steps)
     every = cfg.output.animation_every
     _check(every >= 1, "output.animation_every", ">= 1", every)
+
+
+def validate_evaluate(cfg: DictConfig) -> None:
+    """Range checks of `evaluate.py`'s schema'd sections."""
+    _check(cfg.split in ("val", "test", "all"), "split", "val, test or all", cfg.split)
+    if cfg.split == "all" and cfg.get("data") is None:
+        raise ConfigError(
+            "split=all needs data=<source> data.root=<logs> (the checkpoint's own logs hold its training)"
+        )
+    _check(cfg.preprocess in ("checkpoint", "data"), "preprocess", "checkpoint or data", cfg.preprocess)
+    check_sections(cfg, ("mc",))
+    _check(cfg.mc.block >= 1, "mc.block", ">= 1", cfg.mc.block)
+    _check(all(t >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
+    _check(all(k >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))
+    _check_common(cfg)
 
 
 register()

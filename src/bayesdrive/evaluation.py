@@ -9,11 +9,9 @@ be cached (keyed by checkpoint content, data, split, seed and sampler settings) 
 from __future__ import annotations
 
 import csv
-import fcntl
 import hashlib
 import math
 import os
-import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,19 +23,20 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from bayesdrive.checkpoints import load_module
-from bayesdrive.config import ConfigError
-from bayesdrive.control import blend, human_share
-from bayesdrive.control.humans import SimulatedHuman
-from bayesdrive.data.cache import cache_key
+from bayesdrive.config import ConfigError, SamplerConfig, validate_evaluate
+from bayesdrive.control.humans import SimulatedHuman, build_human
+from bayesdrive.control.recorded import kappa_rows, rmse, track_drives
+from bayesdrive.data.cache import growing_array
 from bayesdrive.data.logsource import LogSource, decode
 from bayesdrive.data.preprocess import BadFrame
 from bayesdrive.figures import metric_curve
 from bayesdrive.metrics import split_metrics
 from bayesdrive.metrics.conditions import ood_summary
 from bayesdrive.metrics.recalibration import Recalibration
+from bayesdrive.metrics.registry import T_CURVE
 from bayesdrive.models import SteeringModule
+from bayesdrive.predictor import Predictor, moments
 from bayesdrive.records import atomic_write_json, read_record
-from bayesdrive.sampling import mc_samples
 from bayesdrive.seeding import derived_seed
 
 SAMPLES_VERSION = 1
@@ -52,27 +51,6 @@ class Draw:
     drive: np.ndarray
     time_s: np.ndarray
     samples: np.ndarray
-
-
-# ---- config -------------------------------------------------------------------------------------
-def validate(cfg: DictConfig) -> None:
-    """Range checks with one-line errors naming the key."""
-
-    def check(ok: bool, key: str, allowed: str, value: object) -> None:
-        if not ok:
-            raise ConfigError(f"{key} must be {allowed}, got {value!r}")
-
-    check(cfg.split in ("val", "test", "all"), "split", "val, test or all", cfg.split)
-    if cfg.split == "all" and cfg.get("data") is None:
-        raise ConfigError(
-            "split=all needs data=<source> data.root=<logs> (the checkpoint's own logs hold its training)"
-        )
-    check(cfg.preprocess in ("checkpoint", "data"), "preprocess", "checkpoint or data", cfg.preprocess)
-    for key in ("samples", "block", "chunk"):
-        check(int(cfg.mc[key]) >= 1, f"mc.{key}", ">= 1", cfg.mc[key])
-    check(all(int(t) >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
-    check(all(float(k) >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))
-    check(cfg.seed >= 0, "seed", ">= 0", cfg.seed)
 
 
 def t_grid(grid: Iterable[int], samples: int) -> list[int]:
@@ -174,7 +152,7 @@ def check_frames_feed(datamodule: Any, ckpt: Path, data: dict[str, Any]) -> None
 
 
 def draw_blocks(
-    module: SteeringModule, loader: Iterable, blocks: range, block: int, seed: int, split: str, mc: DictConfig
+    predictor: Predictor, loader: Iterable, blocks: range, block: int, seed: int, split: str
 ) -> np.ndarray:
     """Samples (len(blocks) * block, N) in 1/m; block b of batch i always comes from the same seed."""
     per_batch = []
@@ -182,15 +160,7 @@ def draw_blocks(
         parts = []
         for b in blocks:
             torch.manual_seed(derived_seed(seed, "evaluate", split, i, b))
-            s = mc_samples(
-                module.net,
-                x,
-                block,
-                chunk=int(mc.chunk),
-                precision=str(mc.precision),
-                channels_last=bool(mc.channels_last),
-            )
-            parts.append((s * module.label_scale).double().numpy())
+            parts.append(predictor.samples(x, block).double().numpy())
         per_batch.append(np.concatenate(parts, axis=0))
     return np.concatenate(per_batch, axis=1)
 
@@ -208,14 +178,12 @@ def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray
     }
 
 
-def cached_draw(
-    module: SteeringModule, ckpt: Path, cfg: DictConfig, data: dict[str, Any], split: str
-) -> Draw:
+def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[str, Any], split: str) -> Draw:
     """At least `mc.samples` samples of the checkpoint on `split` of `data`, from the cache if it has them."""
     datamodule = hydra.utils.instantiate(OmegaConf.create(data))
     loader, frames = split_frames(datamodule, split)
-    stochastic = getattr(module.net, "stochastic", True)  # a deterministic net needs one pass
-    block, wanted = (int(cfg.mc.block), int(cfg.mc.samples)) if stochastic else (1, 1)
+    # a deterministic net needs one pass
+    block, wanted = (int(cfg.mc.block), int(cfg.mc.samples)) if predictor.stochastic else (1, 1)
     n_blocks = math.ceil(wanted / block)
     spec = {
         "version": SAMPLES_VERSION,
@@ -228,28 +196,19 @@ def cached_draw(
         "precision": str(cfg.mc.precision),
         "channels_last": bool(cfg.mc.channels_last),
     }
+
+    def complete(cached: np.ndarray | None) -> np.ndarray:
+        """The cached draw, extended by the blocks it lacks (parallel jobs on one checkpoint wait)."""
+        have = 0 if cached is None else cached.shape[0] // block
+        if cached is not None and have >= n_blocks:
+            return cached
+        extra = draw_blocks(predictor, loader, range(have, n_blocks), block, cfg.seed, split)
+        return extra if cached is None else np.concatenate([cached[: have * block], extra], axis=0)
+
     if not cfg.mc.cache:
-        samples = draw_blocks(module, loader, range(n_blocks), block, cfg.seed, split, cfg.mc)
-        return Draw(samples=samples, **frames)
-    root = Path(cfg.paths.cache_dir) / "mc-samples"
-    root.mkdir(parents=True, exist_ok=True)
-    entry = root / f"{cache_key(spec)}.npy"
-    with open(root / f".{entry.stem}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # parallel jobs on one checkpoint wait for one draw
-        samples = np.load(entry) if entry.exists() else np.zeros((0, len(frames["index"])))
-        have = samples.shape[0] // block
-        if have < n_blocks:
-            extra = draw_blocks(module, loader, range(have, n_blocks), block, cfg.seed, split, cfg.mc)
-            samples = np.concatenate([samples[: have * block], extra], axis=0)
-            _atomic_save(entry, samples)
+        return Draw(samples=complete(None), **frames)
+    samples = growing_array(Path(cfg.paths.cache_dir) / "mc-samples", spec, complete)
     return Draw(samples=samples, **frames)
-
-
-def _atomic_save(path: Path, array: np.ndarray) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npy", dir=path.parent)
-    os.close(fd)
-    np.save(tmp, array)
-    os.replace(tmp, path)
 
 
 # ---- metrics over T and kappa -------------------------------------------------------------------
@@ -257,55 +216,62 @@ def prefix_metrics(draw: Draw, grid: Sequence[int], recal: Recalibration) -> dic
     """Metric name -> values over `grid`, from the first t samples (population variance, recalibrated)."""
     columns: dict[str, list[float | None]] = {}
     for t in grid:
-        s = draw.samples[: min(t, len(draw.samples))]
-        metrics = split_metrics(draw.target, s.mean(0), recal.variance(s.var(0)))
+        mean, var = moments(draw.samples[: min(t, len(draw.samples))])
+        metrics = split_metrics(draw.target, mean, recal.variance(var))
         for key, value in metrics.items():
             columns.setdefault(key, []).append(value)
     return columns
 
 
-def simulated_human(draw: Draw, noise_std: float, reaction_s: float, seed: int) -> np.ndarray:
-    """The human's command per frame: the ground truth of `reaction_s` ago plus noise, drive by drive."""
+def human_commands(draw: Draw, human: SimulatedHuman, seed: int) -> np.ndarray:
+    """The human's command per frame, drive by drive in time order (each drive its own seed)."""
     order = np.lexsort((draw.time_s, draw.drive))
-    u_human = np.empty(len(order))
-    driver = SimulatedHuman(noise_std=noise_std, reaction_s=reaction_s)
-    for drive in np.unique(draw.drive):
-        rows = order[draw.drive[order] == drive]
-        steps = np.diff(draw.time_s[rows])
-        dt = float(np.median(steps)) if len(steps) else 0.05
-        u_human[rows], _ = driver.track(draw.target[rows], dt, derived_seed(seed, "human", str(drive)))
-    return u_human
+    drives = [order[draw.drive[order] == d] for d in np.unique(draw.drive)]
+    return track_drives(
+        human,
+        draw.target,
+        drives,
+        draw.time_s,
+        lambda _, rows: derived_seed(seed, "human", str(draw.drive[rows[0]])),
+    )
 
 
 def kappa_curve(
-    draw: Draw, kappas: Sequence[float], u_human: np.ndarray, recal: Recalibration
+    draw: Draw, kappas: Sequence[float], u_human: np.ndarray, predictor: Predictor
 ) -> dict[str, Any]:
-    """Blended-command RMSE and mean human share per kappa, with the network-only and human-only RMSE."""
-    mean, var = draw.samples.mean(0), recal.variance(draw.samples.var(0))
-
-    def rmse(u: np.ndarray) -> float:
-        return float(np.sqrt(np.mean((u - draw.target) ** 2)))
-
+    """Blended-command RMSE and mean human share per (unitless) kappa, with the network-only and
+    human-only RMSE; `var_unit` is the checkpoint's label_scale^2 (control/recorded.py)."""
+    mean, raw = moments(draw.samples)
+    var_unit = float(predictor.label_scale) ** 2
+    var = predictor.recalibration.variance(raw)
+    rows = kappa_rows(draw.target, mean, var, u_human, kappas, var_unit=var_unit)
     return {
         "kappa": [float(k) for k in kappas],
-        "rmse": [rmse(blend(mean, u_human, var, float(k))) for k in kappas],
-        "human_share": [float(np.mean(human_share(var, float(k)))) for k in kappas],
-        "rmse_network": rmse(mean),
-        "rmse_human": rmse(u_human),
+        "var_unit": var_unit,
+        "rmse": [r["rmse"] for r in rows],
+        "human_share": [r["mean_share"] for r in rows],
+        "rmse_network": rmse(mean, draw.target),
+        "rmse_human": rmse(u_human, draw.target),
     }
 
 
 def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     module = load_module(ckpt)
+    mc: SamplerConfig = OmegaConf.to_object(cfg.mc)  # type: ignore[assignment]
+    predictor = Predictor(module.net, module.label_scale, module.recalibration, mc)
     own = checkpoint_data(module, cfg)
     data = own if cfg.get("data") is None else other_logs_data(module, cfg)
     if data is not own:
         check_frames_feed(hydra.utils.instantiate(OmegaConf.create(data)), ckpt, data)
-    draw = cached_draw(module, ckpt, cfg, data, str(cfg.split))
+    draw = cached_draw(predictor, ckpt, cfg, data, str(cfg.split))
     grid = t_grid(cfg.mc.t_grid, int(cfg.mc.samples))
     run = module.run_config or {}
     job = job_dir_of(ckpt)
-    u_human = simulated_human(draw, float(cfg.human.noise_std), float(cfg.human.reaction_s), int(cfg.seed))
+    u_human = human_commands(draw, build_human(cfg.human), int(cfg.seed))
+
+    def own_test() -> Draw:
+        return cached_draw(predictor, ckpt, cfg, own, "test")
+
     return {
         "checkpoint": str(ckpt.resolve()),
         "job_dir": str(job) if job else None,
@@ -313,29 +279,29 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "run_seed": run.get("seed"),
         "data": None if data is own else {"source": data["source"].get("name"), "root": data.get("root")},
         "samples_drawn": int(draw.samples.shape[0]),
-        "tau_inv": module.tau_inv,
+        "tau_inv": predictor.recalibration.tau_inv,
         "rmse_zero": float(np.sqrt(np.mean(draw.target**2))),
-        "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, module.recalibration)},
-        "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, module.recalibration),
-        "ood": None if data is own else novelty(draw, cached_draw(module, ckpt, cfg, own, "test"), module),
+        "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, predictor.recalibration)},
+        "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, predictor),
+        "ood": None if data is own else novelty(draw, own_test(), predictor),
     }
 
 
-def novelty(other: Draw, own_test: Draw, module: SteeringModule) -> dict[str, Any]:
+def novelty(other: Draw, own_test: Draw, predictor: Predictor) -> dict[str, Any]:
     """Does the network know it is somewhere new? The variance's AUROC for these frames vs its own test."""
     parts = [own_test, other]
     arrays = {
         "index": np.arange(sum(len(d.target) for d in parts)),
         "target": np.concatenate([d.target for d in parts]),
-        "mean": np.concatenate([d.samples.mean(0) for d in parts]),
-        "var": np.concatenate([module.recalibration.variance(d.samples.var(0)) for d in parts]),
+        "mean": np.concatenate([moments(d.samples)[0] for d in parts]),
+        "var": np.concatenate([predictor.recalibration.variance(moments(d.samples)[1]) for d in parts]),
     }
     return ood_summary(arrays, np.repeat([False, True], [len(own_test.target), len(other.target)]))
 
 
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Evaluate every checkpoint `cfg.ckpt` names; the record written to `evaluation.json`."""
-    validate(cfg)
+    validate_evaluate(cfg)
     checkpoints = find_checkpoints(cfg.ckpt)
     settings = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(settings, dict)
@@ -352,7 +318,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 
 
 # ---- outputs ------------------------------------------------------------------------------------
-T_CURVE_METRICS = ("rmse", "nll", "calibration_error", "mue", "spearman", "ause")
+T_CURVE_METRICS = T_CURVE
 
 
 def write_outputs(record: dict[str, Any], out: Path) -> None:
@@ -394,7 +360,11 @@ def write_outputs(record: dict[str, Any], out: Path) -> None:
             grid = np.asarray(next(iter(groups.values()))[0])
             x = np.where(grid > 0, grid, np.nan)  # kappa = 0 (network only) has no place on a log axis
             metric_curve(
-                x, {k: v for k, (_, v) in groups.items()}, "kappa (m$^2$)", label, log_x=True
+                x,
+                {k: v for k, (_, v) in groups.items()},
+                "kappa (Var in units of label_scale$^2$)",
+                label,
+                log_x=True,
             ).savefig(out / f"kappa_curve_{key}.png", dpi=120)
 
 

@@ -19,7 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from bayesdrive.config import ConfigError, SamplerConfig, validate_drive
 from bayesdrive.control.blend import ShareRule
-from bayesdrive.control.humans import LaneFeedback, SimulatedHuman
+from bayesdrive.control.humans import LaneFeedback, SimulatedHuman, build_human
 from bayesdrive.control.metrics import by_condition, episode_metrics
 from bayesdrive.control.perception import NetworkPerception, OraclePerception, Perception
 from bayesdrive.control.plots import animation, trajectory_plot
@@ -59,14 +59,6 @@ def build_rule(cfg: DictConfig, perception: Perception) -> ShareRule:
     return ShareRule(kappa=float(c.kappa), mode=str(c.share), var_unit=unit)
 
 
-def build_human(cfg: DictConfig) -> SimulatedHuman:
-    try:
-        return hydra.utils.instantiate(cfg.human)
-    except Exception as err:  # instantiate wraps the ConfigError of the dataclass
-        cause = err.__cause__ if isinstance(err.__cause__, ConfigError) else err
-        raise ConfigError(str(cause)) from err
-
-
 def drive(cfg: DictConfig) -> dict[str, Any]:
     """Run the job described by `cfg`; returns the record written to `metrics.json`."""
     validate_drive(cfg)
@@ -74,7 +66,7 @@ def drive(cfg: DictConfig) -> dict[str, Any]:
     perception, size = build_perception(cfg)
     rule = build_rule(cfg, perception)
     job = replay_job if cfg.task == "replay" else episode_job
-    return job(cfg, perception, size, rule, build_human(cfg), started)
+    return job(cfg, perception, size, rule, build_human(cfg.human), started)
 
 
 def episode_job(

@@ -17,6 +17,7 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -98,3 +99,14 @@ class SimulatedHuman:
             out[i] = self.respond(float(value))
             lapsing[i] = self.lapsing
         return out, lapsing
+
+
+def build_human(node: Any) -> SimulatedHuman:
+    """The `human` group of any app (conf/human) as a driver; a bad value gives its one-line error."""
+    import hydra
+
+    try:
+        return hydra.utils.instantiate(node)
+    except Exception as err:  # instantiate wraps the ConfigError of the dataclass
+        cause = err.__cause__ if isinstance(err.__cause__, ConfigError) else err
+        raise ConfigError(str(cause)) from err

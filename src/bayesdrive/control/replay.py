@@ -20,9 +20,9 @@ from omegaconf import DictConfig
 from bayesdrive.config import ConfigError
 from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import SimulatedHuman
-from bayesdrive.control.metrics import count_runs
 from bayesdrive.control.perception import Perception
 from bayesdrive.control.plots import replay_plot
+from bayesdrive.control.recorded import frame_dt, kappa_rows, track_drives
 from bayesdrive.data.frames import FrameSet
 from bayesdrive.records import atomic_write_json, job_record
 from bayesdrive.seeding import derived_seed
@@ -49,48 +49,6 @@ def condition_names(tags: dict[str, np.ndarray], n: int) -> list[str]:
     ]
 
 
-def _dt(times: np.ndarray, hz: float | None) -> float:
-    if hz:
-        return 1.0 / float(hz)
-    steps = np.diff(times)
-    return float(np.median(steps)) if len(steps) and np.median(steps) > 0 else 0.05
-
-
-def replay_rows(
-    target: np.ndarray,
-    mean: np.ndarray,
-    var: np.ndarray,
-    human: np.ndarray,
-    kappas: list[float],
-    mode: str,
-    var_unit: float,
-    threshold: float,
-    min_steps: int,
-) -> list[dict[str, Any]]:
-    """Per kappa: RMSE/MAE of the blended command against the recorded one, mean share, interventions.
-
-    `rmse_same_effort` blends with the constant share mean(s) instead: where the variance tells which frames
-    to hand over, `rmse` is below it; where it does not, the uncertainty bought nothing over a fixed split.
-    """
-    rows = []
-    for kappa in kappas:
-        rule = ShareRule(kappa=float(kappa), mode=mode, var_unit=var_unit)
-        u, s = rule.blend(mean, human, var)
-        fixed = (1.0 - s.mean()) * mean + s.mean() * human
-        rows.append(
-            {
-                "kappa": rule.kappa,
-                "policy": rule.policy,
-                "rmse": float(np.sqrt(np.mean((u - target) ** 2))),
-                "mae": float(np.mean(np.abs(u - target))),
-                "mean_share": float(np.mean(s)),
-                "rmse_same_effort": float(np.sqrt(np.mean((fixed - target) ** 2))),
-                "interventions": count_runs(s > threshold, min_steps)[0],
-            }
-        )
-    return rows
-
-
 def replay_job(
     cfg: DictConfig,
     perception: Perception,
@@ -111,28 +69,30 @@ def replay_job(
             f"takes {size[0]}x{size[1]}"
         )
     names_all = condition_names(frames.tags, len(frames.labels))
-    parts: dict[str, list[np.ndarray]] = {"target": [], "mean": [], "var": [], "human": []}
-    for n, idx in enumerate(drive_order(frames, str(cfg.replay.split))):
-        dt = _dt(frames.time_s[idx], cfg.replay.hz)
+    parts: dict[str, list[np.ndarray]] = {"target": [], "mean": [], "var": []}
+    order = drive_order(frames, str(cfg.replay.split))
+    for n, idx in enumerate(order):
         target = np.asarray(frames.labels[idx], dtype=np.float64)
+        dt = frame_dt(frames.time_s[idx], cfg.replay.hz)
         perception.reset(derived_seed(int(cfg.seed), "replay", n), dt)
         mean, var = perception.predict(np.asarray(frames.frames[idx]), target, [names_all[i] for i in idx])
         parts["target"].append(target)
         parts["mean"].append(mean)
         parts["var"].append(var)
-        parts["human"].append(human.track(target, dt, derived_seed(int(cfg.seed), "replay-human", n))[0])
-    target, mean, var, u_human = (np.concatenate(parts[k]) for k in ("target", "mean", "var", "human"))
-    kappas = [float(k) for k in cfg.replay.kappas]
-    rows = replay_rows(
+    target, mean, var = (np.concatenate(parts[k]) for k in ("target", "mean", "var"))
+    ends = np.cumsum([len(idx) for idx in order])
+    u_human = track_drives(
+        human,
         target,
-        mean,
-        var,
-        u_human,
-        kappas,
-        rule.mode,
-        unit,
-        float(cfg.control.intervention.threshold),
-        int(cfg.control.intervention.steps),
+        [np.arange(end - len(idx), end) for idx, end in zip(order, ends, strict=True)],
+        np.concatenate([frames.time_s[idx] for idx in order]),
+        lambda n, _: derived_seed(int(cfg.seed), "replay-human", n),
+        cfg.replay.hz,
+    )
+    kappas = [float(k) for k in cfg.replay.kappas]
+    inter = cfg.control.intervention
+    rows = kappa_rows(
+        target, mean, var, u_human, kappas, rule.mode, unit, (float(inter.threshold), int(inter.steps))
     )
     out.mkdir(parents=True, exist_ok=True)
     np.savez(out / "replay.npz", target=target, mean=mean, var=var, human=u_human)
