@@ -149,7 +149,7 @@ def evaluation_figures(comp: Comparison, w: _Writer) -> None:
         if groups:
             x = np.where(np.asarray(grid) > 0, grid, np.nan)
             w.save(
-                figures.metric_curve(x, groups, "kappa (m$^2$)", key, log_x=True),
+                figures.metric_curve(x, groups, "kappa (Var in units of label_scale$^2$)", key, log_x=True),
                 f"kappa_curve_{key}.png",
                 f"(g) Blended command {key} against kappa, simulated human (kappa = 0 is off the log axis).",
             )

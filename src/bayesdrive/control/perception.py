@@ -81,7 +81,7 @@ class NetworkPerception:
 
     def __init__(self, predictor: Predictor, samples: int, batch: int = 256, color: str = "rgb") -> None:
         if samples < 1:
-            raise ConfigError(f"perception.samples must be >= 1, got {samples!r}")
+            raise ConfigError(f"mc.samples must be >= 1, got {samples!r}")
         self.color = color  # the colour space the network was trained in (data.color)
         self.predictor = predictor
         self.samples = int(samples)
