@@ -33,7 +33,7 @@ class StochasticDropout(nn.Module):
         self.mc_active = False
         self.warmup = 1.0
 
-    def noise(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
+    def draw(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
         raise NotImplementedError
 
     def noise_shape(self, x: torch.Tensor) -> torch.Size:
@@ -48,7 +48,7 @@ class StochasticDropout(nn.Module):
             keep = 1.0 - (1.0 - self.keep_prob) * self.warmup
         else:
             return x
-        return x if keep == 1.0 else x * self.noise(self.noise_shape(x), x, keep)
+        return x if keep == 1.0 else x * self.draw(self.noise_shape(x), x, keep)
 
     def extra_repr(self) -> str:
         return f"keep_prob={self.keep_prob}"
@@ -91,7 +91,7 @@ def in_layout_of(flat: torch.Tensor, shape: torch.Size, like: torch.Tensor) -> t
 class BernoulliDropout(StochasticDropout):
     """Bernoulli(p) mask with inverted scaling 1/p, so the expected activation is unchanged."""
 
-    def noise(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
+    def draw(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
         return bernoulli_mask(shape, self.keep_prob if keep is None else keep, like)
 
 
@@ -104,7 +104,7 @@ class SpatialBernoulliDropout(BernoulliDropout):
 class GaussianDropout(StochasticDropout):
     """Multiplicative N(1, (1-p)/p) noise: the Gaussian with Bernoulli dropout's mean and variance."""
 
-    def noise(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
+    def draw(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
         keep = self.keep_prob if keep is None else keep
         std = ((1.0 - keep) / keep) ** 0.5
         return torch.empty(shape, dtype=like.dtype, device=like.device).normal_(1.0, std)

@@ -166,7 +166,7 @@ def draw_masks(layers: list[Layer], rows: int, hw: tuple[int, int], device: torc
         shape = (
             (rows, channels, *([1] * len(spatial))) if layer.noise.per_channel else (rows, channels, *spatial)
         )
-        masks.append(layer.noise.noise(torch.Size(shape), like))
+        masks.append(layer.noise.draw(torch.Size(shape), like))
     return masks
 
 

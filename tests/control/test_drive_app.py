@@ -170,8 +170,7 @@ def test_cli_bad_value_exits_with_one_line_error(tmp_path):
 
 
 def test_frame_tags_become_schedule_condition_names():
-    from bayesdrive.control.replay import condition_names
-    from bayesdrive.control.world import parse_condition
+    from bayesdrive.data.conditions import condition_names, parse_condition
 
     tags = {
         "road": np.array(["rural", "highway"]),

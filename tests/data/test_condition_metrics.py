@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bayesdrive.metrics import split_metrics
-from bayesdrive.metrics.conditions import auroc, condition_metrics, condition_names, ood_summary
+from bayesdrive.metrics.conditions import auroc, condition_metrics, metric_names, ood_summary
 from bayesdrive.training import train
 
 
@@ -36,7 +36,7 @@ def test_condition_metrics_are_split_metrics_of_the_subset() -> None:
 
 
 def test_names_repeat_only_when_values_collide() -> None:
-    names = condition_names({"a": np.array(["x", "y"]), "b": np.array(["x", "z"])})
+    names = metric_names({"a": np.array(["x", "y"]), "b": np.array(["x", "z"])})
     assert names == {("a", "x"): "a_x", ("a", "y"): "y", ("b", "x"): "b_x", ("b", "z"): "z"}
 
 

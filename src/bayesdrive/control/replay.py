@@ -23,6 +23,7 @@ from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.perception import Perception
 from bayesdrive.control.plots import replay_plot
 from bayesdrive.control.recorded import frame_dt, kappa_rows, track_drives
+from bayesdrive.data.conditions import condition_names
 from bayesdrive.data.frames import FrameSet
 from bayesdrive.records import atomic_write_json, job_record
 from bayesdrive.seeding import derived_seed
@@ -37,15 +38,6 @@ def drive_order(frames: FrameSet, split: str) -> list[np.ndarray]:
     return [
         d[np.argsort(frames.time_s[d], kind="stable")]
         for d in (idx[frames.drive[idx] == k] for k in np.unique(frames.drive[idx]))
-    ]
-
-
-def condition_names(tags: dict[str, np.ndarray], n: int) -> list[str]:
-    """Per frame, its condition tags as a name of the closed-loop schedule (`night+fog`, `clear`)."""
-    plain = {"rural", "day", "clear", "no_shadows", "open_road", ""}
-    keys = [k for k in ("road", "time", "weather", "shadows", "traffic") if k in tags]
-    return [
-        "+".join(str(tags[k][i]) for k in keys if str(tags[k][i]) not in plain) or "clear" for i in range(n)
     ]
 
 

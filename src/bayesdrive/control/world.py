@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from bayesdrive.config import ConfigError
-from bayesdrive.data.conditions import ROADS, TIMES, WEATHERS, Conditions
+from bayesdrive.data.conditions import parse_condition
 from bayesdrive.data.synthetic import ARC_STEP_M, Camera, curvature_profile, render_frame, road_lateral
 from bayesdrive.data.vehicle import Vehicle
 
@@ -96,27 +96,6 @@ class Bicycle:
             psi=state.psi + (v * k_car - k_road * ds) * dt,
             wheel=wheel,
         )
-
-
-def parse_condition(name: str) -> Conditions:
-    """A condition name as the renderer's Conditions: `clear`, or `+`-joined values such as `night`,
-    `fog`, `dusk+rain`, `highway+night`, `shadows`, `vehicle_ahead` (road, time, weather, extras)."""
-    fields: dict[str, object] = {}
-    for token in str(name).split("+"):
-        if token in ROADS:
-            fields["road"] = token
-        elif token in TIMES:
-            fields["time"] = token
-        elif token in WEATHERS:
-            fields["weather"] = token
-        elif token in ("shadows", "vehicle_ahead"):
-            fields[token] = True
-        else:
-            raise ConfigError(
-                f"sim.conditions names {name!r}: {token!r} is none of "
-                f"{', '.join(ROADS + TIMES + WEATHERS)}, shadows, vehicle_ahead"
-            )
-    return Conditions(**fields)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)

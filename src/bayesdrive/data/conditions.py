@@ -12,9 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
+from bayesdrive.config import ConfigError
+
 ROADS = ("rural", "highway", "unmarked")
 TIMES = ("day", "dusk", "night")
 WEATHERS = ("clear", "rain", "fog")
+PLAIN_TAGS = ("rural", "day", "clear", "no_shadows", "open_road")  # tag values a name leaves out
 WHITE = np.array([225.0, 225.0, 215.0])
 LINE_WIDTH_M = 0.15
 
@@ -50,6 +53,37 @@ class Conditions:
 
 
 TAG_KEYS = tuple(Conditions().tags())
+
+
+# ---- condition names: one encoding for schedules, recorded tags and the renderer ----------------------
+def condition_names(tags: dict[str, np.ndarray], n: int) -> list[str]:
+    """Per frame, its condition tags as a name of the closed-loop schedule (`night+fog`, `clear`)."""
+    plain = {*PLAIN_TAGS, ""}
+    keys = [k for k in ("road", "time", "weather", "shadows", "traffic") if k in tags]
+    return [
+        "+".join(str(tags[k][i]) for k in keys if str(tags[k][i]) not in plain) or "clear" for i in range(n)
+    ]
+
+
+def parse_condition(name: str) -> Conditions:
+    """A condition name as the renderer's Conditions: `clear`, or `+`-joined values such as `night`,
+    `fog`, `dusk+rain`, `highway+night`, `shadows`, `vehicle_ahead` (road, time, weather, extras)."""
+    fields: dict[str, object] = {}
+    for token in str(name).split("+"):
+        if token in ROADS:
+            fields["road"] = token
+        elif token in TIMES:
+            fields["time"] = token
+        elif token in WEATHERS:
+            fields["weather"] = token
+        elif token in ("shadows", "vehicle_ahead"):
+            fields[token] = True
+        else:
+            raise ConfigError(
+                f"sim.conditions names {name!r}: {token!r} is none of "
+                f"{', '.join(ROADS + TIMES + WEATHERS)}, shadows, vehicle_ahead"
+            )
+    return Conditions(**fields)  # type: ignore[arg-type]
 
 
 def draw_conditions(mix: Mapping[str, object], rng: np.random.Generator) -> Conditions:

@@ -10,7 +10,7 @@ from scipy.stats import rankdata
 from bayesdrive.metrics.uncertainty import split_metrics
 
 
-def condition_names(tags: Mapping[str, np.ndarray]) -> dict[tuple[str, str], str]:
+def metric_names(tags: Mapping[str, np.ndarray]) -> dict[tuple[str, str], str]:
     """A metric name per (tag, value): the value itself, or `tag_value` where values repeat across tags."""
     pairs = [(k, str(v)) for k, vals in tags.items() for v in np.unique(vals) if str(v)]
     values = [v for _, v in pairs]
@@ -21,7 +21,7 @@ def condition_metrics(arrays: Mapping[str, np.ndarray], tags: Mapping[str, np.nd
     """`split_metrics` of the frames of each condition; `tags` are per global frame index."""
     index = np.asarray(arrays["index"], dtype=np.int64)
     out = {}
-    for (key, value), name in condition_names(tags).items():
+    for (key, value), name in metric_names(tags).items():
         mask = np.asarray(tags[key])[index] == value
         if mask.any():
             sub = {k: np.asarray(arrays[k])[mask] for k in ("target", "mean", "var")}
