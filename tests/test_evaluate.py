@@ -12,6 +12,7 @@ from omegaconf import DictConfig
 
 from bayesdrive import evaluation
 from bayesdrive.config import ConfigError
+from bayesdrive.evaluation import draws
 from bayesdrive.training import train
 from conftest import compose_config
 
@@ -51,9 +52,9 @@ def test_t_prefixes_equal_separate_evaluations(job: Path, tmp_path: Path) -> Non
 
 def test_the_cache_is_reused_and_extended(job: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     calls: list[range] = []
-    real = evaluation.draw_blocks
+    real = draws.draw_blocks
     monkeypatch.setattr(
-        evaluation, "draw_blocks", lambda m, l, blocks, *a: calls.append(blocks) or real(m, l, blocks, *a)
+        draws, "draw_blocks", lambda m, l, blocks, *a: calls.append(blocks) or real(m, l, blocks, *a)
     )
     fresh = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", "mc.cache=false"))
     first = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5"))

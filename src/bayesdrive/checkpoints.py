@@ -3,17 +3,18 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from typing import Any
 
 import hydra
 import torch
 from omegaconf import OmegaConf
 
-from bayesdrive.config import SamplerConfig
+from bayesdrive.config import ConfigError, SamplerConfig
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
 from bayesdrive.predictor import Predictor
-from bayesdrive.records import atomic_write
+from bayesdrive.records import atomic_write, read_record
 
 
 def checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
@@ -49,3 +50,36 @@ def store_recalibration(path: str | os.PathLike, recalibration: Recalibration) -
     state.setdefault("bayesdrive", {})["recalibration"] = recalibration.params()
     state["bayesdrive"]["tau_inv"] = recalibration.tau_inv
     atomic_write(path, lambda f: torch.save(state, f))
+
+
+# ---- discovery: which checkpoints a path names -------------------------------------------------
+def find_checkpoints(path: str | os.PathLike) -> list[Path]:
+    """A .ckpt file; a job dir (its metrics.json names the best checkpoint); or a sweep dir (every job)."""
+    path = Path(path)
+    if path.is_file():
+        return [path]
+    if not path.is_dir():
+        raise ConfigError(f"ckpt: no checkpoint file or directory at {path}")
+    found = []
+    for record_path in sorted(path.rglob("metrics.json"), key=_job_order):
+        record = read_record(record_path)
+        ckpt = record.get("checkpoint")
+        if record.get("status") == "completed" and ckpt and Path(ckpt).is_file():
+            found.append(Path(ckpt))
+    if not found:
+        found = sorted(path.rglob("*.ckpt"))
+    if not found:
+        raise ConfigError(f"ckpt: no checkpoint under {path} (jobs need a checkpoint callback)")
+    return found
+
+
+def _job_order(path: Path) -> tuple:
+    return tuple(int(p) if p.isdigit() else p for p in path.parts)
+
+
+def job_dir_of(ckpt: Path) -> Path | None:
+    """The training job folder holding `ckpt` (the nearest parent with metrics.json), if any."""
+    for parent in ckpt.resolve().parents:
+        if (parent / "metrics.json").is_file():
+            return parent
+    return None

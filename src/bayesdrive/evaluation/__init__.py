@@ -1,0 +1,79 @@
+"""Evaluate trained checkpoints over a grid of T and kappa without retraining.
+
+One MC draw of T_max samples per checkpoint gives the metrics for every T <= T_max as prefixes of the
+same samples. Samples are drawn in blocks of `mc.block` passes, each block seeded from (seed, split,
+batch, block), so the first t samples of any draw are the same whatever T_max was asked for: a draw can
+be cached (keyed by checkpoint content, data, split, seed and sampler settings) and later extended.
+
+`draws` holds the draw and its cache, `curves` the metrics over T and kappa, `outputs` the files;
+checkpoint discovery is `bayesdrive.checkpoints.find_checkpoints`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from bayesdrive.checkpoints import find_checkpoints, job_dir_of, load_module
+from bayesdrive.config import SamplerConfig, validate_evaluate
+from bayesdrive.control.humans import build_human
+from bayesdrive.evaluation.curves import human_commands, kappa_curve, novelty, prefix_metrics, t_grid
+from bayesdrive.evaluation.draws import Draw, cached_draw, check_frames_feed, checkpoint_data, other_logs_data
+from bayesdrive.evaluation.outputs import write_outputs
+from bayesdrive.predictor import Predictor
+
+__all__ = ["evaluate", "evaluate_checkpoint", "find_checkpoints", "write_outputs"]
+
+
+def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
+    module = load_module(ckpt)
+    mc: SamplerConfig = OmegaConf.to_object(cfg.mc)  # type: ignore[assignment]
+    predictor = Predictor(module.net, module.label_scale, module.recalibration, mc)
+    own = checkpoint_data(module, cfg)
+    data = own if cfg.get("data") is None else other_logs_data(module, cfg)
+    if data is not own:
+        check_frames_feed(hydra.utils.instantiate(OmegaConf.create(data)), ckpt, data)
+    draw = cached_draw(predictor, ckpt, cfg, data, str(cfg.split))
+    grid = t_grid(cfg.mc.t_grid, int(cfg.mc.samples))
+    run = module.run_config or {}
+    job = job_dir_of(ckpt)
+    u_human = human_commands(draw, build_human(cfg.human), int(cfg.seed))
+
+    def own_test() -> Draw:
+        return cached_draw(predictor, ckpt, cfg, own, "test")
+
+    return {
+        "checkpoint": str(ckpt.resolve()),
+        "job_dir": str(job) if job else None,
+        "dropout": run.get("dropout", {}).get("kind"),
+        "run_seed": run.get("seed"),
+        "data": None if data is own else {"source": data["source"].get("name"), "root": data.get("root")},
+        "samples_drawn": int(draw.samples.shape[0]),
+        "tau_inv": predictor.recalibration.tau_inv,
+        "rmse_zero": float(np.sqrt(np.mean(draw.target**2))),
+        "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, predictor.recalibration)},
+        "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, predictor),
+        "ood": None if data is own else novelty(draw, own_test(), predictor),
+    }
+
+
+def evaluate(cfg: DictConfig) -> dict[str, Any]:
+    """Evaluate every checkpoint `cfg.ckpt` names; the record written to `evaluation.json`."""
+    validate_evaluate(cfg)
+    checkpoints = find_checkpoints(cfg.ckpt)
+    settings = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(settings, dict)
+    settings.pop("paths", None)
+    return {
+        "status": "completed",
+        "split": cfg.split,
+        "seed": int(cfg.seed),
+        "samples": int(cfg.mc.samples),
+        "human": dict(cfg.human),
+        "settings": settings,
+        "checkpoints": [evaluate_checkpoint(c, cfg) for c in checkpoints],
+    }

@@ -1,0 +1,77 @@
+"""Metrics over T (prefixes of one draw) and kappa (the blend of control/recorded.py) of a draw."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from bayesdrive.control.humans import SimulatedHuman
+from bayesdrive.control.recorded import kappa_rows, rmse, track_drives
+from bayesdrive.evaluation.draws import Draw
+from bayesdrive.metrics import split_metrics
+from bayesdrive.metrics.conditions import ood_summary
+from bayesdrive.metrics.recalibration import Recalibration
+from bayesdrive.predictor import Predictor, moments
+from bayesdrive.seeding import derived_seed
+
+
+def t_grid(grid: Iterable[int], samples: int) -> list[int]:
+    """The T values evaluated: grid entries up to `samples`, and `samples` itself."""
+    return sorted({int(t) for t in grid if int(t) <= samples} | {samples})
+
+
+def prefix_metrics(draw: Draw, grid: Sequence[int], recal: Recalibration) -> dict[str, list[float | None]]:
+    """Metric name -> values over `grid`, from the first t samples (population variance, recalibrated)."""
+    columns: dict[str, list[float | None]] = {}
+    for t in grid:
+        mean, var = moments(draw.samples[: min(t, len(draw.samples))])
+        metrics = split_metrics(draw.target, mean, recal.variance(var))
+        for key, value in metrics.items():
+            columns.setdefault(key, []).append(value)
+    return columns
+
+
+def human_commands(draw: Draw, human: SimulatedHuman, seed: int) -> np.ndarray:
+    """The human's command per frame, drive by drive in time order (each drive its own seed)."""
+    order = np.lexsort((draw.time_s, draw.drive))
+    drives = [order[draw.drive[order] == d] for d in np.unique(draw.drive)]
+    return track_drives(
+        human,
+        draw.target,
+        drives,
+        draw.time_s,
+        lambda _, rows: derived_seed(seed, "human", str(draw.drive[rows[0]])),
+    )
+
+
+def kappa_curve(
+    draw: Draw, kappas: Sequence[float], u_human: np.ndarray, predictor: Predictor
+) -> dict[str, Any]:
+    """Blended-command RMSE and mean human share per (unitless) kappa, with the network-only and
+    human-only RMSE; `var_unit` is the checkpoint's label_scale^2 (control/recorded.py)."""
+    mean, raw = moments(draw.samples)
+    var_unit = float(predictor.label_scale) ** 2
+    var = predictor.recalibration.variance(raw)
+    rows = kappa_rows(draw.target, mean, var, u_human, kappas, var_unit=var_unit)
+    return {
+        "kappa": [float(k) for k in kappas],
+        "var_unit": var_unit,
+        "rmse": [r["rmse"] for r in rows],
+        "human_share": [r["mean_share"] for r in rows],
+        "rmse_network": rmse(mean, draw.target),
+        "rmse_human": rmse(u_human, draw.target),
+    }
+
+
+def novelty(other: Draw, own_test: Draw, predictor: Predictor) -> dict[str, Any]:
+    """Does the network know it is somewhere new? The variance's AUROC for these frames vs its own test."""
+    parts = [own_test, other]
+    arrays = {
+        "index": np.arange(sum(len(d.target) for d in parts)),
+        "target": np.concatenate([d.target for d in parts]),
+        "mean": np.concatenate([moments(d.samples)[0] for d in parts]),
+        "var": np.concatenate([predictor.recalibration.variance(moments(d.samples)[1]) for d in parts]),
+    }
+    return ood_summary(arrays, np.repeat([False, True], [len(own_test.target), len(other.target)]))

@@ -1,0 +1,161 @@
+"""One split's MC draw of a checkpoint: its data (own or other logs), seeded blocks, the growing cache.
+
+Samples are drawn in blocks of `mc.block` passes, each block seeded from (seed, split, batch, block), so
+the first t samples of any draw are the same whatever T_max was asked for: a draw is cached (keyed by
+checkpoint content, data, split, seed and sampler settings) and later extended.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from bayesdrive.config import ConfigError
+from bayesdrive.data.cache import growing_array
+from bayesdrive.data.logsource import LogSource, decode
+from bayesdrive.data.preprocess import BadFrame
+from bayesdrive.models import SteeringModule
+from bayesdrive.predictor import Predictor
+from bayesdrive.seeding import derived_seed
+
+SAMPLES_VERSION = 1
+
+
+@dataclass
+class Draw:
+    """MC samples of one split: frame index, target, drive and time per frame, samples (T, N) in 1/m."""
+
+    index: np.ndarray
+    target: np.ndarray
+    drive: np.ndarray
+    time_s: np.ndarray
+    samples: np.ndarray
+
+
+def file_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def checkpoint_data(module: SteeringModule, cfg: DictConfig) -> dict[str, Any]:
+    """The training run's data config, with frames read from this machine's cache."""
+    data = dict(module.run_config["data"])  # type: ignore[index]
+    return data | {"cache_dir": str(cfg.paths.cache_dir)}
+
+
+def other_logs_data(module: SteeringModule, cfg: DictConfig) -> dict[str, Any]:
+    """`data=` of logs the checkpoint never saw: their reader and labels, the checkpoint's network input.
+
+    The frame shape and colour space are always the checkpoint's; the crop rows too (the same camera),
+    unless `preprocess=data` takes them from `data=` (another camera).
+    """
+    own = module.run_config["data"]  # type: ignore[index]
+    cfg = cfg.copy()
+    with open_dict(cfg):
+        cfg.data.image_shape = list(own["image_shape"])
+        cfg.data.color = own.get("color", "rgb")
+        for key, off in (
+            ("augment", None),
+            ("rebalance", False),
+            ("holdout", None),
+            ("label_smoothing_s", 0.0),
+        ):
+            cfg.data[key] = off
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    assert isinstance(data, dict)
+    crop = own.get("source", {}).get("preprocess")
+    if crop and cfg.preprocess == "checkpoint" and "preprocess" in data.get("source", {}):
+        data["source"]["preprocess"] = dict(crop)
+    return data
+
+
+def check_frames_feed(datamodule: Any, ckpt: Path, data: dict[str, Any]) -> None:
+    """One line naming both shapes when the logs' first frame cannot become the checkpoint's input."""
+    source = datamodule.source
+    if not isinstance(source, LogSource):
+        return
+    table = source.reader.read()
+    if not table.refs:
+        return  # the source's own error says the log is empty
+    image = decode(table.refs[0])
+    try:
+        source.preprocess(image)
+    except BadFrame as err:
+        p = source.preprocess
+        raise ConfigError(
+            f"data.root={data.get('root')}: its frames ({'x'.join(map(str, image.shape))} HxWxC) cannot "
+            f"feed checkpoint {ckpt} (frames cropped by top {p.crop_top} + bottom {p.crop_bottom} rows "
+            f"to {p.height}x{p.width}x3, {data.get('color', 'rgb')}): {err}"
+        ) from err
+
+
+def draw_blocks(
+    predictor: Predictor, loader: Iterable, blocks: range, block: int, seed: int, split: str
+) -> np.ndarray:
+    """Samples (len(blocks) * block, N) in 1/m; block b of batch i always comes from the same seed."""
+    per_batch = []
+    for i, (x, _, _) in enumerate(loader):
+        parts = []
+        for b in blocks:
+            torch.manual_seed(derived_seed(seed, "evaluate", split, i, b))
+            parts.append(predictor.samples(x, block).double().numpy())
+        per_batch.append(np.concatenate(parts, axis=0))
+    return np.concatenate(per_batch, axis=1)
+
+
+def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray]]:
+    index = np.asarray(datamodule.dataset(split).indices)
+    if not len(index):
+        raise ConfigError(f"split {split!r} has no frames in this data source (split=all takes every frame)")
+    frames = datamodule.frames
+    return datamodule.eval_dataloader(split), {
+        "index": index,
+        "target": np.asarray(frames.labels[index], dtype=np.float64),
+        "drive": np.asarray(frames.drive[index]),
+        "time_s": np.asarray(frames.time_s[index], dtype=np.float64),
+    }
+
+
+def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[str, Any], split: str) -> Draw:
+    """At least `mc.samples` samples of the checkpoint on `split` of `data`, from the cache if it has them."""
+    datamodule = hydra.utils.instantiate(OmegaConf.create(data))
+    loader, frames = split_frames(datamodule, split)
+    # a deterministic net needs one pass
+    block, wanted = (int(cfg.mc.block), int(cfg.mc.samples)) if predictor.stochastic else (1, 1)
+    n_blocks = math.ceil(wanted / block)
+    spec = {
+        "version": SAMPLES_VERSION,
+        "checkpoint": file_digest(ckpt),
+        "data": {k: v for k, v in data.items() if k != "cache_dir"},
+        "split": split,
+        "seed": int(cfg.seed),
+        "block": block,
+        "chunk": int(cfg.mc.chunk),
+        "precision": str(cfg.mc.precision),
+        "channels_last": bool(cfg.mc.channels_last),
+    }
+
+    def complete(cached: np.ndarray | None) -> np.ndarray:
+        """The cached draw, extended by the blocks it lacks (parallel jobs on one checkpoint wait)."""
+        have = 0 if cached is None else cached.shape[0] // block
+        if cached is not None and have >= n_blocks:
+            return cached
+        extra = draw_blocks(predictor, loader, range(have, n_blocks), block, cfg.seed, split)
+        return extra if cached is None else np.concatenate([cached[: have * block], extra], axis=0)
+
+    if not cfg.mc.cache:
+        return Draw(samples=complete(None), **frames)
+    samples = growing_array(Path(cfg.paths.cache_dir) / "mc-samples", spec, complete)
+    return Draw(samples=samples, **frames)
