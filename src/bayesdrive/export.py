@@ -26,6 +26,7 @@ from bayesdrive.config import ConfigError
 from bayesdrive.dropout import GaussianDropout, StochasticDropout
 from bayesdrive.metrics.recalibration import scaled_variance
 from bayesdrive.predictor import Predictor, tensor_moments
+from bayesdrive.records import atomic_path
 from bayesdrive.sampling import declared_layers, factored_applies, partials_weight
 
 FORMATS = ("onnx", "torchscript")
@@ -154,10 +155,8 @@ def export(model: MCPredictor, path: str | os.PathLike, fmt: str, opset: int = 1
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
     example = torch.zeros(2, *model.input_shape)
-    try:
+    with atomic_path(path) as tmp:
         if fmt == "onnx":
             torch.onnx.export(
                 model,
@@ -171,9 +170,6 @@ def export(model: MCPredictor, path: str | os.PathLike, fmt: str, opset: int = 1
             )
         else:
             torch.jit.save(torch.jit.script(model), str(tmp))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 
