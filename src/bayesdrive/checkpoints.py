@@ -1,17 +1,20 @@
-"""Rebuild a trained SteeringModule from a checkpoint alone (its run config travels inside it)."""
+"""Rebuild a trained SteeringModule, or its Predictor, from a checkpoint alone (its run config inside it)."""
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from typing import Any
 
 import hydra
 import torch
 from omegaconf import OmegaConf
 
+from bayesdrive.config import ConfigError, SamplerConfig
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
-from bayesdrive.records import atomic_write
+from bayesdrive.predictor import Predictor
+from bayesdrive.records import atomic_write, read_record
 
 
 def checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
@@ -32,9 +35,51 @@ def load_module(path: str | os.PathLike, map_location: str = "cpu") -> SteeringM
     return module.eval()
 
 
+def load_predictor(
+    path: str | os.PathLike, mc: SamplerConfig | None = None, map_location: str = "cpu"
+) -> Predictor:
+    """The checkpoint's predictive: its network, label scale and variance map; sampler settings `mc`, else
+    the run's own."""
+    module = load_module(path, map_location)
+    return Predictor(module.net, module.label_scale, module.recalibration, mc or module.mc)
+
+
 def store_recalibration(path: str | os.PathLike, recalibration: Recalibration) -> None:
     """Put the map fitted on the final validation into the checkpoint, for evaluate, drive and export."""
     state = torch.load(path, map_location="cpu", weights_only=True)
     state.setdefault("bayesdrive", {})["recalibration"] = recalibration.params()
     state["bayesdrive"]["tau_inv"] = recalibration.tau_inv
     atomic_write(path, lambda f: torch.save(state, f))
+
+
+# ---- discovery: which checkpoints a path names -------------------------------------------------
+def find_checkpoints(path: str | os.PathLike) -> list[Path]:
+    """A .ckpt file; a job dir (its metrics.json names the best checkpoint); or a sweep dir (every job)."""
+    path = Path(path)
+    if path.is_file():
+        return [path]
+    if not path.is_dir():
+        raise ConfigError(f"ckpt: no checkpoint file or directory at {path}")
+    found = []
+    for record_path in sorted(path.rglob("metrics.json"), key=_job_order):
+        record = read_record(record_path)
+        ckpt = record.get("checkpoint")
+        if record.get("status") == "completed" and ckpt and Path(ckpt).is_file():
+            found.append(Path(ckpt))
+    if not found:
+        found = sorted(path.rglob("*.ckpt"))
+    if not found:
+        raise ConfigError(f"ckpt: no checkpoint under {path} (jobs need a checkpoint callback)")
+    return found
+
+
+def _job_order(path: Path) -> tuple:
+    return tuple(int(p) if p.isdigit() else p for p in path.parts)
+
+
+def job_dir_of(ckpt: Path) -> Path | None:
+    """The training job folder holding `ckpt` (the nearest parent with metrics.json), if any."""
+    for parent in ckpt.resolve().parents:
+        if (parent / "metrics.json").is_file():
+            return parent
+    return None

@@ -1,15 +1,20 @@
-"""Structured-config schemas: Hydra checks types on merge, `validate` checks ranges.
+"""Structured-config schemas of the three apps: Hydra checks types on merge, `validate` checks ranges.
 
-Registering the schemas happens on import; `train.py` imports this module before Hydra composes.
+One dialect: `train.yaml`, `evaluate.yaml` and `drive.yaml` each start from their schema
+(`train_schema`, `evaluate_schema`, `drive_schema`) and share the groups `paths`, `logger` (`logger=wandb`
+logs any app's job to W&B), `human` (the simulated driver) and the `mc` node (`SamplerConfig`: how the
+MC-dropout passes run, its defaults held here once). Errors are one line naming the key.
+Registering the schemas happens on import; each app imports this module before Hydra composes.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf
 
 from bayesdrive.dropout import KINDS
 from bayesdrive.metrics.recalibration import METHODS as RECALIBRATIONS
@@ -26,14 +31,17 @@ def _check(ok: bool, key: str, allowed: str, value: object) -> None:
 
 @dataclass
 class KeepProb:
-    conv: float = 0.9
+    conv: float = 0.9  # the paper's keep probabilities
     fc: float = 0.5
 
 
 @dataclass
 class DropoutConfig:
+    """The `dropout` group: each conf/dropout option names its kind, the rest defaults here."""
+
     kind: str = "spatial"
     keep_prob: KeepProb = field(default_factory=KeepProb)
+    # Dropout curriculum over the first optimiser steps: half of them without noise, then a linear ramp.
     warmup_steps: int = 250
 
     def __post_init__(self) -> None:
@@ -45,21 +53,19 @@ class DropoutConfig:
 
 
 @dataclass
-class MCConfig:
-    samples: int = 50
-    val_samples: int = 10
-    chunk: int = 512
-    tau_inv: float = 0.0
-    recalibration: str = "none"
-    precision: str = "auto"
+class SamplerConfig:
+    """How the MC-dropout passes run; the one home of these defaults (every app's `mc` group)."""
+
+    samples: int = 50  # T passes per frame
+    chunk: int = 512  # passes per batched forward (bounds memory)
+    precision: str = "auto"  # auto | fp32 | bf16 | fp16 (auto: bf16 where the hardware has it)
     channels_last: bool = True
-    method: str = "auto"
-    compile: bool = False
+    method: str = "auto"  # auto | batched | factored (auto: factored conv2 where conv dropout is per channel)
+    compile: bool = False  # torch.compile the sampler (a one-off compile per input shape)
 
     def __post_init__(self) -> None:
-        for key in ("samples", "val_samples", "chunk"):
+        for key in ("samples", "chunk"):
             _check(getattr(self, key) >= 1, f"mc.{key}", ">= 1", getattr(self, key))
-        _check(self.tau_inv >= 0.0, "mc.tau_inv", ">= 0", self.tau_inv)
         _check(
             self.precision in ("auto", "fp32", "bf16", "fp16"),
             "mc.precision",
@@ -67,16 +73,30 @@ class MCConfig:
             self.precision,
         )
         _check(
-            self.recalibration in RECALIBRATIONS,
-            "mc.recalibration",
-            f"one of {', '.join(RECALIBRATIONS)}",
-            self.recalibration,
-        )
-        _check(
             self.method in ("auto", "batched", "factored"),
             "mc.method",
             "one of auto, batched, factored",
             self.method,
+        )
+
+
+@dataclass
+class MCConfig(SamplerConfig):
+    """Training's sampler settings, plus the short validation inside fit and the variance map it fits."""
+
+    val_samples: int = 10  # T of the per-epoch validation inside fit (loss curve, checkpointing)
+    tau_inv: float = 0.0  # fixed homoscedastic noise variance added to the MC variance (1/m^2)
+    recalibration: str = "none"  # none | tau | scale | isotonic, fitted on the final validation
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check(self.val_samples >= 1, "mc.val_samples", ">= 1", self.val_samples)
+        _check(self.tau_inv >= 0.0, "mc.tau_inv", ">= 0", self.tau_inv)
+        _check(
+            self.recalibration in RECALIBRATIONS,
+            "mc.recalibration",
+            f"one of {', '.join(RECALIBRATIONS)}",
+            self.recalibration,
         )
 
 
@@ -100,22 +120,128 @@ class TrainConfig:
     trial: Any = None  # set by the Optuna sweeper: {storage, study_name, number}
 
 
+# ---- drive.py ---------------------------------------------------------------------------------------
+# Values of these sections live in conf/drive.yaml and conf/control; the schema holds types and ranges.
+@dataclass
+class SimConfig:
+    """The closed-loop episode."""
+
+    hz: float = MISSING
+    duration_s: float = MISSING
+    speed_mps: float = MISSING
+    max_wheel_rate_deg_s: float = MISSING
+    half_width_m: float = MISSING
+    departure_m: float = MISSING
+    abort_m: float = MISSING
+    road_seed: int = MISSING
+    image_size: list[int] = MISSING
+    conditions: Any = MISSING  # [[start time s, condition], ...]
+
+
+@dataclass
+class InterventionConfig:
+    threshold: float = MISSING
+    steps: int = MISSING
+
+
+@dataclass
+class ControlConfig:
+    """The share rule (conf/control); kappa is unitless: Var is first divided by `var_unit`."""
+
+    kappa: float = MISSING
+    share: str = MISSING
+    var_unit: float | None = None
+    net_feedback: bool = MISSING
+    feedback: Any = MISSING
+    intervention: InterventionConfig = field(default_factory=InterventionConfig)
+
+
+@dataclass
+class OutputConfig:
+    plot: bool = MISSING
+    animation: bool = MISSING
+    animation_every: int = MISSING
+    animation_scale: int = MISSING
+
+
+@dataclass
+class ReplayConfig:
+    split: str = MISSING
+    hz: float | None = MISSING  # null: from the log's time stamps
+    kappas: list[float] = MISSING
+
+
+DRIVE_TASKS = ("episode", "replay")
+
+
+@dataclass
+class DriveConfig:
+    task_name: str = "drive"
+    task: str = "episode"
+    seed: int = 0
+    ckpt: str | None = None
+    sim: SimConfig = field(default_factory=SimConfig)
+    perception: Any = None  # the oracle's variances (ckpt=null)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    mc: MCConfig = field(default_factory=MCConfig)  # samples: T per frame; the checkpoint brings its map
+    human: Any = None
+    vehicle: Any = None
+    data: Any = None
+    trainer: Any = None  # set by a log source's training recipe; unused here
+    logger: Any = None
+    callbacks: Any = None
+    paths: Any = None
+
+
+# ---- evaluate.py ------------------------------------------------------------------------------------
+@dataclass
+class EvaluateMCConfig(MCConfig):
+    """Training's `mc`, plus the T grid read off one draw and the seeded blocks it is drawn (and cached) in.
+
+    val_samples, tau_inv and recalibration are training's (a checkpoint brings its fitted map); they are
+    accepted so a log source's training recipe (conf/data/recipe) composes into every app alike.
+    """
+
+    t_grid: list[int] = MISSING
+    block: int = MISSING
+    cache: bool = MISSING
+
+
+@dataclass
+class EvaluateConfig:
+    """Values in conf/evaluate.yaml; kappa is unitless as in drive.py (control/recorded.py)."""
+
+    task_name: str = "evaluate"
+    ckpt: str = MISSING
+    split: str = MISSING
+    preprocess: str = MISSING
+    seed: int = 0
+    mc: EvaluateMCConfig = field(default_factory=EvaluateMCConfig)
+    kappa: list[float] = MISSING
+    human: Any = None
+    vehicle: Any = None
+    data: Any = None
+    trainer: Any = None  # set by a log source's training recipe; unused here
+    paths: Any = None
+
+
 def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
+    cs.store(name="drive_schema", node=DriveConfig)
+    cs.store(name="evaluate_schema", node=EvaluateConfig)
 
 
-def validate(cfg: DictConfig) -> None:
-    """Range checks of every schema'd section (type checks already happened on merge)."""
-    for key in ("dropout", "mc"):
+def check_sections(cfg: DictConfig, keys: Iterable[str]) -> None:
+    """Run the range checks (`__post_init__`) of these schema'd sections."""
+    for key in keys:
         OmegaConf.to_object(cfg[key])
+
+
+def _check_common(cfg: DictConfig) -> None:
     _check(cfg.seed >= 0, "seed", ">= 0", cfg.seed)
-    _check(
-        cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
-        "mc.method",
-        "auto or batched with per-element dropout (factored needs spatial)",
-        cfg.mc.method,
-    )
     wandb_mode = OmegaConf.select(cfg, "logger.wandb.mode")
     _check(
         wandb_mode in (None, "online", "offline", "disabled"),
@@ -123,6 +249,47 @@ def validate(cfg: DictConfig) -> None:
         "online, offline, disabled or null (null: WANDB_MODE, else online with an API key)",
         wandb_mode,
     )
+
+
+def validate(cfg: DictConfig) -> None:
+    """Range checks of `train.py`'s schema'd sections (type checks already happened on merge)."""
+    check_sections(cfg, ("dropout", "mc"))
+    _check_common(cfg)
+    _check(
+        cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
+        "mc.method",
+        "auto or batched with per-element dropout (factored needs spatial)",
+        cfg.mc.method,
+    )
+
+
+def validate_drive(cfg: DictConfig) -> None:
+    """Range checks of `drive.py`'s schema'd sections."""
+    _check(cfg.task in DRIVE_TASKS, "task", f"one of {', '.join(DRIVE_TASKS)}", cfg.task)
+    check_sections(cfg, ("mc",))
+    _check_common(cfg)
+    for key in ("departure_m", "abort_m", "half_width_m"):
+        _check(cfg.sim[key] > 0, f"sim.{key}", "> 0", cfg.sim[key])
+    inter = cfg.control.intervention
+    _check(0 <= inter.threshold <= 1, "control.intervention.threshold", "in [0, 1]", inter.threshold)
+    _check(inter.steps >= 0, "control.intervention.steps", ">= 0", inter.steps)
+    every = cfg.output.animation_every
+    _check(every >= 1, "output.animation_every", ">= 1", every)
+
+
+def validate_evaluate(cfg: DictConfig) -> None:
+    """Range checks of `evaluate.py`'s schema'd sections."""
+    _check(cfg.split in ("val", "test", "all"), "split", "val, test or all", cfg.split)
+    if cfg.split == "all" and cfg.get("data") is None:
+        raise ConfigError(
+            "split=all needs data=<source> data.root=<logs> (the checkpoint's own logs hold its training)"
+        )
+    _check(cfg.preprocess in ("checkpoint", "data"), "preprocess", "checkpoint or data", cfg.preprocess)
+    check_sections(cfg, ("mc",))
+    _check(cfg.mc.block >= 1, "mc.block", ">= 1", cfg.mc.block)
+    _check(all(t >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
+    _check(all(k >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))
+    _check_common(cfg)
 
 
 register()

@@ -13,12 +13,13 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from bayesdrive.analysis import figures
+from bayesdrive import figures
 from bayesdrive.analysis.compare import Comparison
 from bayesdrive.analysis.jobs import Job
+from bayesdrive.metrics.registry import HEATMAP
 
 MAX_GROUPS = 10  # overlay at most this many groups in one figure
-HEATMAP_METRICS = ("test/rmse", "test/calibration_error", "convergence/epochs_to_converge")
+HEATMAP_METRICS = HEATMAP
 KEEP_CONV, KEEP_FC = "dropout.keep_prob.conv", "dropout.keep_prob.fc"
 SPLIT = "test"
 
@@ -148,7 +149,7 @@ def evaluation_figures(comp: Comparison, w: _Writer) -> None:
         if groups:
             x = np.where(np.asarray(grid) > 0, grid, np.nan)
             w.save(
-                figures.metric_curve(x, groups, "kappa (m$^2$)", key, log_x=True),
+                figures.metric_curve(x, groups, "kappa (Var in units of label_scale$^2$)", key, log_x=True),
                 f"kappa_curve_{key}.png",
                 f"(g) Blended command {key} against kappa, simulated human (kappa = 0 is off the log axis).",
             )
