@@ -20,6 +20,7 @@ quiet_dependencies()
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def main(cfg: DictConfig) -> float | None:
+    quiet_dependencies()  # again: launcher worker processes (joblib, submitit) receive main, not this module
     if os.environ.get("OMP_NUM_THREADS"):  # hydra/launcher=joblib: loky sets it to cores // n_jobs per job
         torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
