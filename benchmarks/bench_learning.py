@@ -34,7 +34,7 @@ def main() -> None:
 
     frames = SyntheticSource().load(args.cache_dir)
     train, val = frames.indices("train"), frames.indices("val")
-    x = torch.from_numpy(np.array(frames.frames)).permute(0, 3, 1, 2).float().div_(127.5).sub_(1.0)
+    x = torch.from_numpy(np.array(frames.images)).permute(0, 3, 1, 2).float().div_(127.5).sub_(1.0)
     y = torch.from_numpy(np.array(frames.labels)).float()
     scale = y[train].pow(2).mean().sqrt()
     torch.manual_seed(0)

@@ -70,7 +70,7 @@ def test_network_input_matches_the_training_pipeline(color):
 
     frames = np.random.default_rng(0).integers(0, 256, size=(3, 66, 200, 3), dtype=np.uint8)
     fs = FrameSet(
-        frames=frames,
+        images=frames,
         labels=np.zeros(3),
         split=np.array(["test"] * 3),
         drive=np.zeros(3),

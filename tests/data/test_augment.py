@@ -51,7 +51,7 @@ def test_photometric_jitter_keeps_the_label_and_changes_pixels() -> None:
 def _frames(n: int = 12) -> FrameSet:
     rng = np.random.default_rng(0)
     return FrameSet(
-        frames=rng.integers(0, 255, (n, 66, 200, 3), dtype=np.uint8),
+        images=rng.integers(0, 255, (n, 66, 200, 3), dtype=np.uint8),
         labels=rng.normal(0, 0.01, n).astype(np.float32),
         split=np.full(n, "train"),
         drive=np.zeros(n),
@@ -100,7 +100,7 @@ def test_label_smoothing_averages_training_runs_and_keeps_evaluation_labels_raw(
     spikes = np.where(np.arange(40) % 5 == 0, 1.0, 0.0).astype(np.float32)
     split = np.array(["train"] * 30 + ["val"] * 10)
     frames = FrameSet(
-        frames=np.zeros((40, 2, 2, 3), np.uint8),
+        images=np.zeros((40, 2, 2, 3), np.uint8),
         labels=spikes,
         split=split,
         drive=np.zeros(40, dtype=int),

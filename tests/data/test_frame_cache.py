@@ -52,15 +52,15 @@ def test_log_frames_are_decoded_once_and_reused(tmp_path: Path, monkeypatch) -> 
 
     monkeypatch.setattr(logsource, "decode_all", fail)
     again = load_log(UdacitySim(root=str(root)), tmp_path / "cache", crop=(60, 25))
-    assert isinstance(again.frames, np.memmap)
-    np.testing.assert_array_equal(first.frames, again.frames)
+    assert isinstance(again.images, np.memmap)
+    np.testing.assert_array_equal(first.images, again.images)
     # Another crop is another entry; so is a rewritten image file.
     monkeypatch.undo()
     load_log(UdacitySim(root=str(root)), tmp_path / "cache", crop=(50, 25))
     image = sorted((root / "IMG").iterdir())[0]
     write_jpeg(image, 320, 160, seed=99)
     changed = load_log(UdacitySim(root=str(root)), tmp_path / "cache", crop=(60, 25))
-    assert not np.array_equal(changed.frames[0], first.frames[0])
+    assert not np.array_equal(changed.images[0], first.images[0])
     assert len([p for p in (tmp_path / "cache").iterdir() if p.name.startswith("logs-")]) == 3
 
 
@@ -68,4 +68,4 @@ def test_worker_processes_decode_the_same_frames(tmp_path: Path) -> None:
     root = write_sim_log(tmp_path / "log", n=10)
     one = load_log(UdacitySim(root=str(root)), tmp_path / "a", crop=(60, 25), workers=1)
     two = load_log(UdacitySim(root=str(root)), tmp_path / "b", crop=(60, 25), workers=2)
-    np.testing.assert_array_equal(np.asarray(one.frames), np.asarray(two.frames))
+    np.testing.assert_array_equal(np.asarray(one.images), np.asarray(two.images))

@@ -46,7 +46,7 @@ def test_sim_side_cameras_get_the_correction_toward_the_centre(tmp_path) -> None
 def test_sim_frames_are_cropped_resized_and_labelled_in_curvature(tmp_path) -> None:
     root = write_sim_log(tmp_path / "log", n=12)
     frames = load_log(UdacitySim(root=str(root)), tmp_path / "cache", crop=(60, 25))
-    assert frames.frames.shape == (12, 66, 200, 3) and frames.frames.dtype == np.uint8
+    assert frames.images.shape == (12, 66, 200, 3) and frames.images.dtype == np.uint8
     expected = np.tan(-0.3 * np.sin(np.arange(12) / 5) * math.radians(25)) / GENERIC.wheelbase_m
     np.testing.assert_allclose(frames.labels, expected, atol=2e-5)
 
@@ -93,7 +93,7 @@ def test_comma_aligns_camera_frames_through_cam1_ptr(tmp_path) -> None:
     import h5py
 
     with h5py.File(root / "camera" / "b.h5") as f:
-        np.testing.assert_array_equal(frames.frames[6 + 2], f["X"][2].transpose(1, 2, 0))
+        np.testing.assert_array_equal(frames.images[6 + 2], f["X"][2].transpose(1, 2, 0))
 
 
 @pytest.mark.parametrize("parquet", [False, True])
@@ -126,5 +126,5 @@ def test_real_udacity_ch2_sample(tmp_path) -> None:
     root = shared_sample("udacity-ch2-sample")
     mkz = Vehicle("mkz", 14.8, 2.8498)
     frames = load_log(UdacityCh2(root=str(root)), tmp_path / "cache", vehicle=mkz, crop=(240, 40), split=None)
-    assert frames.frames.shape == (41, 66, 200, 3)
+    assert frames.images.shape == (41, 66, 200, 3)
     assert frames.labels[0] == pytest.approx(math.tan(-0.0169280299332 / 14.8) / 2.8498, rel=1e-5)

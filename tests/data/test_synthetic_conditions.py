@@ -59,7 +59,7 @@ def test_world_tags_every_frame_with_every_condition(tmp_path) -> None:
     assert set(frames.tags["weather"]) == set(WEATHERS)
     assert set(frames.tags["traffic"]) == {"vehicle_ahead", "open_road"}
     night = frames.tags["time"] == "night"
-    assert np.asarray(frames.frames)[night].mean() < np.asarray(frames.frames)[~night].mean()
+    assert np.asarray(frames.images)[night].mean() < np.asarray(frames.images)[~night].mean()
     again = src.load(str(tmp_path))  # cached with its tags
     np.testing.assert_array_equal(again.tags["weather"], frames.tags["weather"])
 

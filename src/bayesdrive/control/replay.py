@@ -55,9 +55,9 @@ def replay_job(
     datamodule = hydra.utils.instantiate(cfg.data)
     datamodule.setup()
     frames: FrameSet = datamodule.frames
-    if frames.frames.shape[1:3] != size:
+    if frames.images.shape[1:3] != size:
         raise ConfigError(
-            f"data gives {frames.frames.shape[1]}x{frames.frames.shape[2]} frames, the network "
+            f"data gives {frames.images.shape[1]}x{frames.images.shape[2]} frames, the network "
             f"takes {size[0]}x{size[1]}"
         )
     names_all = condition_names(frames.tags, len(frames.labels))
@@ -67,7 +67,7 @@ def replay_job(
         target = np.asarray(frames.labels[idx], dtype=np.float64)
         dt = frame_dt(frames.time_s[idx], cfg.replay.hz)
         perception.reset(derived_seed(int(cfg.seed), "replay", n), dt)
-        mean, var = perception.predict(np.asarray(frames.frames[idx]), target, [names_all[i] for i in idx])
+        mean, var = perception.predict(np.asarray(frames.images[idx]), target, [names_all[i] for i in idx])
         parts["target"].append(target)
         parts["mean"].append(mean)
         parts["var"].append(var)

@@ -56,7 +56,7 @@ class FrameDataset(Dataset):
     def __getitem__(self, key: int | tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor, int]:
         i, epoch = key if isinstance(key, tuple) else (key, None)
         j = int(self.indices[i])
-        image, label = np.array(self.frames.frames[j]), float(self.frames.labels[j])
+        image, label = np.array(self.frames.images[j]), float(self.frames.labels[j])
         if self.augment is not None and epoch is not None:
             image, label = self.augment(image, label, self.augment.rng(self.seed, epoch, j))
         image = torch.from_numpy(to_color(image, self.color)).permute(2, 0, 1)
@@ -150,7 +150,7 @@ class DrivingDataModule(pl.LightningDataModule):
         if self.frames is not None:
             return self.frames
         frames = self.source.load(self.cache_dir)
-        shape = frames.frames.shape[1:]
+        shape = frames.images.shape[1:]
         if (shape[2], shape[0], shape[1]) != self.image_shape:
             raise DataError(
                 f"data.image_shape is {list(self.image_shape)} but the source gives "

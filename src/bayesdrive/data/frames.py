@@ -17,13 +17,13 @@ class DataError(ConfigError):
 
 @dataclass
 class FrameSet:
-    """Frames (N, H, W, 3) uint8, labels (N,) curvature in 1/m (+ = left), split name per frame.
+    """Images (N, H, W, 3) uint8, labels (N,) curvature in 1/m (+ = left), split name per frame.
 
     `drive` and `time_s` identify where each frame came from; `tags` holds per-frame condition strings.
     A split name outside SPLITS (e.g. "gap") keeps a frame out of every split.
     """
 
-    frames: np.ndarray
+    images: np.ndarray
     labels: np.ndarray
     split: np.ndarray
     drive: np.ndarray
@@ -32,10 +32,10 @@ class FrameSet:
     skipped: list[dict[str, str]] = field(default_factory=list)  # frames left out: {"origin", "reason"}
 
     def __post_init__(self) -> None:
-        n = len(self.frames)
+        n = len(self.images)
         for name in ("labels", "split", "drive", "time_s"):
             if len(getattr(self, name)) != n:
-                raise ValueError(f"FrameSet.{name} has {len(getattr(self, name))} rows, frames have {n}")
+                raise ValueError(f"FrameSet.{name} has {len(getattr(self, name))} rows, images have {n}")
         bad = np.flatnonzero(~np.isfinite(self.labels))
         if bad.size:
             raise ValueError(f"label of frame {int(bad[0])} is not finite ({self.labels[bad[0]]})")

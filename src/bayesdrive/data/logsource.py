@@ -138,7 +138,7 @@ class LogSource:
         labels = self.vehicle.to_curvature(table.label[keep], table.kind).astype(np.float32)
         drive, time_s = table.drive[keep], table.time_s[keep]
         return FrameSet(
-            frames=arrays["frames"] if keep.size == len(ok) else np.asarray(arrays["frames"][keep]),
+            images=arrays["frames"] if keep.size == len(ok) else np.asarray(arrays["frames"][keep]),
             labels=labels,
             split=assign_splits(drive, time_s, self.split),
             drive=drive,

@@ -175,7 +175,7 @@ class SyntheticSource:
         spec = {"renderer": RENDERER_VERSION} | asdict(self)
         arrays = cached_arrays(cache_dir, "synthetic", spec, self.render)
         return FrameSet(
-            frames=arrays["frames"],
+            images=arrays["frames"],
             labels=np.asarray(arrays["labels"]),
             split=np.asarray(SPLITS)[arrays["split"]],
             drive=np.asarray(arrays["drive"]),
