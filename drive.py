@@ -5,7 +5,7 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
-from bayesdrive.config import ConfigError
+from bayesdrive.config import InputError
 from bayesdrive.console import quiet_dependencies
 from bayesdrive.control.driving import drive
 
@@ -16,7 +16,7 @@ quiet_dependencies()
 def main(cfg: DictConfig) -> None:
     try:
         drive(cfg)
-    except ConfigError as err:
+    except InputError as err:
         sys.exit(f"error: {err}")
 
 

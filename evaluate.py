@@ -9,7 +9,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from bayesdrive.config import ConfigError
+from bayesdrive.config import InputError
 from bayesdrive.console import quiet_dependencies
 from bayesdrive.evaluation import evaluate, write_outputs
 
@@ -20,7 +20,7 @@ quiet_dependencies()
 def main(cfg: DictConfig) -> float | None:
     try:
         record = evaluate(cfg)
-    except ConfigError as err:
+    except InputError as err:
         sys.exit(f"error: {err}")
     write_outputs(record, Path(cfg.paths.output_dir))
     rmse = [c["t"]["metrics"]["rmse"][-1] for c in record["checkpoints"]]

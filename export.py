@@ -8,7 +8,7 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
-from bayesdrive.config import ConfigError
+from bayesdrive.config import InputError
 from bayesdrive.export import export_checkpoint
 
 
@@ -16,7 +16,7 @@ from bayesdrive.export import export_checkpoint
 def main(cfg: DictConfig) -> None:
     try:
         path = export_checkpoint(cfg)
-    except ConfigError as err:
+    except InputError as err:
         sys.exit(f"error: {err}")
     print(f"wrote {path} ({cfg.format}; frames (B, C, H, W) in [-1, 1] -> mean, var in 1/m)")
 

@@ -10,7 +10,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from bayesdrive.config import ConfigError
+from bayesdrive.config import InputError
 from bayesdrive.console import quiet_dependencies
 from bayesdrive.distributed import remember_entry
 from bayesdrive.training import metric_value, train
@@ -28,7 +28,7 @@ def main(cfg: DictConfig) -> float | None:
         record = train(cfg)
     except Exception as err:
         if not multirun:  # a single run fails loudly; its metrics.json already says why
-            if isinstance(err, ConfigError):
+            if isinstance(err, InputError):
                 sys.exit(f"error: {err}")
             raise
         print(f"error: job {HydraConfig.get().job.num} failed: {err}", file=sys.stderr)

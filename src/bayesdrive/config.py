@@ -20,7 +20,11 @@ from bayesdrive.dropout import KINDS
 from bayesdrive.metrics.recalibration import METHODS as RECALIBRATIONS
 
 
-class ConfigError(ValueError):
+class InputError(ValueError):
+    """Bad input (a config value, a data file): the apps print the message as one line and exit non-zero."""
+
+
+class ConfigError(InputError):
     """A config value outside its allowed range; the message names the key."""
 
 

@@ -120,3 +120,10 @@ def test_missing_root_is_a_clear_error(tmp_path) -> None:
         UdacitySim(root=None).read()
     with pytest.raises(DataError, match="does not exist"):
         UdacitySim(root=str(tmp_path / "nowhere")).read()
+
+
+def test_a_data_error_is_input_not_config() -> None:
+    from bayesdrive.config import ConfigError, InputError
+
+    assert issubclass(DataError, InputError) and not issubclass(DataError, ConfigError)
+    assert issubclass(ConfigError, InputError)

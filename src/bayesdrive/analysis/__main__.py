@@ -9,7 +9,7 @@ from pathlib import Path
 from bayesdrive.analysis.claims import PAPER_CLAIMS, load_claims
 from bayesdrive.analysis.compare import METRICS, compare
 from bayesdrive.analysis.report import summary_paragraph, write_report
-from bayesdrive.config import ConfigError
+from bayesdrive.config import InputError
 
 
 def parser() -> argparse.ArgumentParser:
@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
         comparison = compare(
             args.dirs, metrics=metrics, claims=claims, seed=args.seed, strict_claims=args.claims is not None
         )
-    except ConfigError as err:
+    except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     report = write_report(comparison, args.out or args.dirs[0] / "report")
