@@ -175,3 +175,36 @@ def test_bad_storage_is_one_line_naming_the_url(tmp_path: Path, storage: str, re
     assert "user:***@127.0.0.1" in lines[0] and "s3cret" not in done.stderr + done.stdout
     assert "Traceback" not in done.stderr
     assert not list(tmp_path.rglob("metrics.json")) and not list(tmp_path.rglob("optimization_results.yaml"))
+
+
+@pytest.mark.postgres
+def test_workers_starting_together_on_an_empty_postgres_database_all_open_it(postgres_url: str) -> None:
+    """Optuna checks for its schema, then creates it: workers that start together race on the creation."""
+    import threading
+
+    import sqlalchemy
+
+    schema = (
+        f"empty_{uuid.uuid4().hex[:8]}"  # an empty namespace: Optuna's types and tables are not there yet
+    )
+    engine = sqlalchemy.create_engine(postgres_url)
+    with engine.begin() as connection:
+        connection.execute(sqlalchemy.text(f"CREATE SCHEMA {schema}"))
+    url = f"{postgres_url}?options=-csearch_path%3D{schema}"
+    errors: list[BaseException] = []
+    start = threading.Barrier(4)
+
+    def worker() -> None:
+        start.wait()
+        try:
+            optuna.create_study(storage=open_storage(url), study_name=fresh_name("race"))
+        except BaseException as err:  # noqa: BLE001 - the test reports every worker's failure
+            errors.append(err)
+
+    threads = [threading.Thread(target=worker) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    assert len(optuna.get_all_study_summaries(open_storage(url))) == 4

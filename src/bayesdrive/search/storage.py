@@ -13,6 +13,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import optuna
 import sqlalchemy.exc
@@ -70,6 +71,25 @@ def _creation_lock(url: str) -> Iterator[None]:
     with open(path.with_name(f".{path.name}.lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         yield
+
+
+CREATE_ATTEMPTS = 5
+
+
+def _rdb_storage(url: str, **kwargs: Any) -> optuna.storages.RDBStorage:
+    """RDBStorage, retried when another worker is creating a new server database's schema at this moment.
+
+    Optuna checks for its tables, then creates them: two workers starting on an empty PostgreSQL database
+    both create, and the second fails on a type or table that "already exists"; a retry finds them.
+    """
+    for attempt in range(CREATE_ATTEMPTS - 1):
+        try:
+            return optuna.storages.RDBStorage(url, **kwargs)
+        except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError) as err:
+            if "already exists" not in str(err):
+                raise
+            time.sleep(0.2 * (attempt + 1))
+    return optuna.storages.RDBStorage(url, **kwargs)
 
 
 class HeartbeatJournalStorage(JournalStorage, BaseHeartbeat):
@@ -138,7 +158,7 @@ def _open_rdb(
     engine_kwargs = {"connect_args": {"timeout": SQLITE_TIMEOUT_S}} if url.startswith("sqlite") else {}
     try:
         with _creation_lock(url):
-            return optuna.storages.RDBStorage(
+            return _rdb_storage(
                 url,
                 engine_kwargs=engine_kwargs,
                 heartbeat_interval=heartbeat_interval,
