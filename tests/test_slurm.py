@@ -100,12 +100,21 @@ def test_signalled_job_is_checkpointed_requeued_and_ends_as_an_uninterrupted_one
     for done in (proc, straight):
         err = done.communicate(timeout=900)[1]
         assert done.returncode == 0, err[-3000:]
-    resumed = record(sweep / "0")
+    resumed = _final_record(sweep / "0")
     assert resumed["status"] == "completed" and resumed["slurm"]["restart_count"] == 1
     reference = record(tmp_path / "straight" / "0")
     assert reference["slurm"]["restart_count"] == 0
     assert resumed["convergence"] == reference["convergence"]
     assert resumed["val"] == reference["val"] and resumed["test"] == reference["test"]
+
+
+def _final_record(job_dir: Path, timeout_s: float = 300) -> dict:
+    """The record once the requeued run has written it: without slurmdbd, submitit can report the job
+    done while its requeued run is still finishing (the interrupted run's failure record is seen first)."""
+    deadline = time.monotonic() + timeout_s
+    while (found := record(job_dir))["status"] != "completed" and time.monotonic() < deadline:
+        time.sleep(2)
+    return found
 
 
 def _wait_for(marker: Path, sweep: Path, proc: subprocess.Popen) -> str:
