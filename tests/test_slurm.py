@@ -16,6 +16,7 @@ import pytest
 from optuna.trial import TrialState
 
 from bayesdrive.search.storage import open_storage
+from conftest import TINY
 
 ROOT = Path(__file__).resolve().parents[1]
 # One CPU and no GPU per job (the node has this machine's cores); the tiny world, one thread per job.
@@ -24,8 +25,7 @@ ON_NODE = (
     "hydra.launcher.cpus_per_task=1",
     "hydra.launcher.gpus_per_node=null",
     "hydra.launcher.timeout_min=20",
-    "debug=fast",
-    "mc.precision=fp32",
+    *TINY,
 )
 
 pytestmark = [pytest.mark.slow, pytest.mark.slurm, pytest.mark.usefixtures("slurm_cluster")]
