@@ -7,6 +7,7 @@ _target_: bayesdrive.models.SteeringModule
 _convert_: all
 seed: ${seed}
 mc: ${mc}
+method: ${method}
 dropout_warmup_steps: ${dropout.warmup_steps}
 channels_last: true   # train in NHWC (faster convolutions on CPU and GPU)
 

@@ -41,7 +41,7 @@ def load_predictor(
     """The checkpoint's predictive: its network, label scale and variance map; sampler settings `mc`, else
     the run's own."""
     module = load_module(path, map_location)
-    return Predictor(module.net, module.label_scale, module.recalibration, mc or module.mc)
+    return Predictor(module.net, module.label_scale, module.recalibration, mc or module.mc, module.method)
 
 
 def store_recalibration(path: str | os.PathLike, recalibration: Recalibration) -> None:

@@ -13,7 +13,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+import hydra
 from hydra.core.config_store import ConfigStore
+from hydra.errors import InstantiationException
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from bayesdrive.dropout import KINDS
@@ -114,6 +116,7 @@ class TrainConfig:
     test: bool = True
     dropout: DropoutConfig = field(default_factory=DropoutConfig)
     mc: MCConfig = field(default_factory=MCConfig)
+    method: Any = None  # the uncertainty method (conf/method, bayesdrive.methods); checks its own values
     model: Any = None
     data: Any = None
     vehicle: Any = None  # steering geometry of the logs' car (conf/vehicle)
@@ -255,9 +258,22 @@ def _check_common(cfg: DictConfig) -> None:
     )
 
 
+def check_method(cfg: DictConfig) -> None:
+    """Build the `method` once: each method checks its own values, one line naming the key."""
+    if cfg.get("method") is None:
+        return
+    try:
+        hydra.utils.instantiate(cfg.method)
+    except InstantiationException as err:
+        if isinstance(err.__cause__, ConfigError):
+            raise err.__cause__ from None
+        raise
+
+
 def validate(cfg: DictConfig) -> None:
     """Range checks of `train.py`'s schema'd sections (type checks already happened on merge)."""
     check_sections(cfg, ("dropout", "mc"))
+    check_method(cfg)
     _check_common(cfg)
     _check(
         cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),

@@ -145,6 +145,9 @@ def _bias(conv: nn.Conv2d) -> torch.Tensor:
 
 def export_model(predictor: Predictor, samples: int | None = None) -> MCPredictor:
     """The graph of a trained network's predictive: its blocks, label scale and fitted variance map."""
+    if not predictor.method.exportable:
+        name = predictor.method.name
+        raise ConfigError(f"export traces method=mc_dropout networks only, got method={name}")
     recal = predictor.recalibration
     t = int(samples if samples is not None else predictor.mc.samples)
     return MCPredictor(predictor.net, t, float(predictor.label_scale), recal.tau_inv, recal.var_scale)

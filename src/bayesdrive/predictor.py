@@ -2,9 +2,10 @@
 
 A `Predictor` holds the network, the label scale it regresses in, the variance map fitted on the run's
 validation split and the typed sampler settings, and answers "MC samples, mean and variance for these
-frames" in 1/m. It is the place a later uncertainty method plugs in: the callers only see samples and
-moments. `checkpoints.load_predictor` builds one from a checkpoint; `SteeringModule.predictor` from a
-module in training.
+frames" in 1/m. The uncertainty method (`bayesdrive.methods`) turns the network's T passes into the
+predictive: the callers only see mean, variance and the method's named parts.
+`checkpoints.load_predictor` builds one from a checkpoint; `SteeringModule.predictor` from a module in
+training.
 """
 
 from __future__ import annotations
@@ -16,15 +17,11 @@ import torch
 from torch import nn
 
 from bayesdrive.config import SamplerConfig
+from bayesdrive.methods import MCDropout, Method, Predictive, tensor_moments
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.sampling import mc_samples
 
 Array = TypeVar("Array", torch.Tensor, np.ndarray)
-
-
-def tensor_moments(samples: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mean and population variance (1/T) over the passes (dim 0); TorchScript compiles it for export."""
-    return samples.mean(0), samples.var(0, unbiased=False)
 
 
 def moments(samples: Array) -> tuple[Array, Array]:
@@ -35,7 +32,8 @@ def moments(samples: Array) -> tuple[Array, Array]:
 
 
 class Predictor:
-    """MC-dropout predictive of `net`: samples (T, B), mean and variance in 1/m, variance recalibrated."""
+    """The predictive of `net` under `method` (MC dropout by default): mean and variance in 1/m, variance
+    recalibrated."""
 
     def __init__(
         self,
@@ -43,11 +41,13 @@ class Predictor:
         label_scale: torch.Tensor | float = 1.0,
         recalibration: Recalibration | None = None,
         mc: SamplerConfig | None = None,
+        method: Method | None = None,
     ) -> None:
         self.net = net
         self.label_scale = label_scale  # the module's buffer, if any: it follows set_label_statistics
         self.recalibration = recalibration or Recalibration()
         self.mc = mc or SamplerConfig()
+        self.method = method or MCDropout()
 
     @property
     def stochastic(self) -> bool:
@@ -58,10 +58,10 @@ class Predictor:
         return int(samples or self.mc.samples) if self.stochastic else 1
 
     @torch.no_grad()
-    def samples(self, x: torch.Tensor, samples: int | None = None) -> torch.Tensor:
-        """(T, B) stochastic outputs in 1/m, float32."""
+    def outputs(self, x: torch.Tensor, samples: int | None = None) -> torch.Tensor:
+        """(T, B[, outputs]) raw network outputs of the stochastic passes, in label scale, float32."""
         mc = self.mc
-        s = mc_samples(
+        return mc_samples(
             self.net,
             x,
             self.passes(samples),
@@ -71,11 +71,19 @@ class Predictor:
             method=mc.method,
             compile=mc.compile,
         )
-        return s * self.label_scale
+
+    def samples(self, x: torch.Tensor, samples: int | None = None) -> torch.Tensor:
+        """(T, B) stochastic curvatures in 1/m, float32, for methods with per-pass samples."""
+        return self.method.samples(self.outputs(x, samples), self.label_scale)
+
+    def predictive(self, x: torch.Tensor, samples: int | None = None) -> Predictive:
+        """Mean, raw (unrecalibrated) variance and the method's parts per frame."""
+        return self.method.predictive(self.outputs(x, samples), self.label_scale)
 
     def raw(self, x: torch.Tensor, samples: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-        """Predictive mean and raw (unrecalibrated) MC variance per frame."""
-        return moments(self.samples(x, samples))
+        """Predictive mean and raw (unrecalibrated) variance per frame."""
+        p = self.predictive(x, samples)
+        return p.mean, p.var
 
     def predict(self, x: torch.Tensor, samples: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Mean and recalibrated variance per frame, float64 arrays."""

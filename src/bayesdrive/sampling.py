@@ -226,6 +226,11 @@ def _factored_conv2(
     return z.view(frames * copies, cout, out_h, out_w)
 
 
+def _per_row(out: torch.Tensor) -> torch.Tensor:
+    """(rows,) for a one-output net, else (rows, outputs...): what each pass emits per frame."""
+    return out.reshape(-1) if out.shape[1:].numel() == 1 else out
+
+
 def sampled_forward(
     layers: list[Layer],
     weights: Weights,
@@ -235,7 +240,8 @@ def sampled_forward(
     factored: bool,
     channels_last: bool,
 ) -> torch.Tensor:
-    """(frames * copies,) outputs, frame-major, of `copies` passes of each frame of `x` with these masks.
+    """(frames * copies[, outputs]) outputs, frame-major, of `copies` passes of each frame of `x` with
+    these masks.
 
     `x`, `weights` and `masks` are in the compute dtype; conv layers first, then linear layers.
     """
@@ -264,7 +270,7 @@ def sampled_forward(
             a = a if a.dim() == 2 else a.reshape(a.shape[0], -1)
             z = a @ w if b is None else torch.addmm(b, a, w)
         a = _activate(z, layer.relu, masks[i])
-    return a.reshape(-1).float()
+    return _per_row(a.float())
 
 
 _COMPILED: dict[str, object] = {}
@@ -302,7 +308,7 @@ def _generic_chunk(
         x = x.contiguous(memory_format=torch.channels_last)
     autocast = torch.autocast(x.device.type, dtype=dtype) if dtype else contextlib.nullcontext()
     with mc_dropout(net), autocast:
-        return net(x.repeat_interleave(copies, dim=0)).reshape(-1).float()
+        return _per_row(net(x.repeat_interleave(copies, dim=0)).float())
 
 
 @torch.no_grad()
@@ -316,7 +322,8 @@ def mc_samples(
     method: str = "auto",
     compile: bool = False,
 ) -> torch.Tensor:
-    """T stochastic outputs per frame, shape (T, B), float32; dropout active, the net otherwise as it is.
+    """T stochastic outputs per frame, (T, B) (or (T, B, outputs...) for a head), float32; dropout active,
+    the net otherwise as it is.
 
     A chunk holds `max(1, chunk // T)` frames with all their T passes (T > chunk splits the passes).
     Same seed, chunk and method give the same masks whatever the precision or memory format.
@@ -343,6 +350,6 @@ def mc_samples(
                 out = _layered_chunk(
                     net, layers, xs, copies, run == "factored", dtype or torch.float32, channels_last, compile
                 )
-            parts.append(out.view(xs.shape[0], copies))
+            parts.append(out.view(xs.shape[0], copies, *out.shape[1:]))
         outputs.append(torch.cat(parts, dim=1))
-    return torch.cat(outputs, dim=0).t().contiguous()
+    return torch.cat(outputs, dim=0).transpose(0, 1).contiguous()

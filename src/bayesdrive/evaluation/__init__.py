@@ -32,7 +32,7 @@ __all__ = ["evaluate", "evaluate_checkpoint", "find_checkpoints", "write_outputs
 def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     module = load_module(ckpt)
     mc: SamplerConfig = OmegaConf.to_object(cfg.mc)  # type: ignore[assignment]
-    predictor = Predictor(module.net, module.label_scale, module.recalibration, mc)
+    predictor = Predictor(module.net, module.label_scale, module.recalibration, mc, module.method)
     own = checkpoint_data(module, cfg)
     data = own if cfg.get("data") is None else other_logs_data(module, cfg)
     if data is not own:

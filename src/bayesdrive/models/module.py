@@ -1,4 +1,4 @@
-"""LightningModule: MSE training of the steering net, MC-dropout evaluation over whole splits."""
+"""LightningModule: training of the steering net by its method's loss, MC evaluation over whole splits."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from torchmetrics import MeanMetric
 
 from bayesdrive.config import MCConfig
 from bayesdrive.dropout import stochastic_layers
+from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics import PredictionGatherer, baseline_rmse, split_curves
 from bayesdrive.metrics.recalibration import METHODS, Recalibration, fit_recalibration
 from bayesdrive.predictor import Predictor
@@ -24,7 +25,8 @@ Batch = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
 
 
 class SteeringModule(pl.LightningModule):
-    """Trains on MSE of curvature; every validation and test pass is an MC-dropout pass of its `predictor`.
+    """Trains on its `method`'s loss (MC dropout: MSE of curvature); every validation and test pass is an
+    MC pass of its `predictor`. The method sizes the network's head (`method.adapt`).
 
     Validation inside `fit` uses `mc.val_samples` passes (it only feeds the loss curve and
     checkpointing); `validate` and `test` use `mc.samples`. Random streams are re-seeded
@@ -41,10 +43,12 @@ class SteeringModule(pl.LightningModule):
         seed: int = 0,
         dropout_warmup_steps: int = 0,
         channels_last: bool = False,
+        method: Method | None = None,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters(logger=False, ignore=["net", "optimizer", "scheduler"])
-        self.net = net
+        self.save_hyperparameters(logger=False, ignore=["net", "optimizer", "scheduler", "method"])
+        self.method = method or MCDropout()
+        self.net = self.method.adapt(net)
         self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
         self.mc = mc if isinstance(mc, MCConfig) else MCConfig(**(mc or {}))
         self.seed = seed
@@ -53,7 +57,7 @@ class SteeringModule(pl.LightningModule):
         self.recalibration = Recalibration(tau_inv=self.mc.tau_inv)
         self.recalibrations: dict[str, Recalibration] = {}  # every method, fitted on the final validation
         self.train_loss = MeanMetric()
-        self.gatherers = nn.ModuleDict({s: PredictionGatherer() for s in ("val", "test")})
+        self.gatherers = nn.ModuleDict({s: PredictionGatherer(self.method.parts) for s in ("val", "test")})
         self.register_buffer("train_label_mean", torch.zeros((), dtype=torch.float64))
         # The net regresses curvature / label_scale (the training labels' RMS): curvatures are ~0.01 1/m,
         # and unscaled their MSE gradients are too small for SGD to move the net.
@@ -65,8 +69,8 @@ class SteeringModule(pl.LightningModule):
         self.run_config: dict[str, Any] | None = None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """One stochastic or deterministic pass (by train/eval mode), in 1/m."""
-        return self.net(x) * self.label_scale
+        """One stochastic or deterministic pass (by train/eval mode): the method's point prediction in 1/m."""
+        return self.method.point(self.net(x)) * self.label_scale
 
     def set_label_statistics(self, mean: float, rms: float) -> None:
         self.train_label_mean.fill_(mean)
@@ -76,7 +80,7 @@ class SteeringModule(pl.LightningModule):
     @property
     def predictor(self) -> Predictor:
         """The predictive of the net as it is now: its label scale, variance map and sampler settings."""
-        return Predictor(self.net, self.label_scale, self.recalibration, self.mc)
+        return Predictor(self.net, self.label_scale, self.recalibration, self.mc, self.method)
 
     @property
     def samples(self) -> int:
@@ -112,14 +116,16 @@ class SteeringModule(pl.LightningModule):
         x, y, _ = batch
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
-        loss = nn.functional.mse_loss(self.net(x).float(), y / self.label_scale)
+        out = self.net(x).float()
+        loss = self.method.loss(out, y / self.label_scale)
         # All DDP ranks decide together: one rank skipping backward alone would hang the others' all-reduce.
         if not self.trainer.strategy.reduce_boolean_decision(bool(torch.isfinite(loss)), all=True):
             self.diverged = True
             self.diverged_epoch = self.current_epoch + 1
             self.trainer.should_stop = True
             return None
-        mse = loss.detach() * self.label_scale**2  # logged in (1/m)^2, like the validation loss
+        point = self.method.point(out.detach())  # logged as MSE in (1/m)^2, like the validation loss
+        mse = nn.functional.mse_loss(point, y / self.label_scale) * self.label_scale**2
         self.train_loss.update(mse)
         self.log("train/loss", mse, on_step=True, on_epoch=False, batch_size=len(y))
         # The bar shows the optimiser's loss (MSE / label RMS^2, ~1 for predict-zero): 1/m^2 reads 0.000.
@@ -142,8 +148,8 @@ class SteeringModule(pl.LightningModule):
 
     def _evaluation_step(self, batch: Batch, stage: str) -> None:
         x, y, index = batch
-        mean, var = self.predictor.raw(x, self.samples)
-        self.gatherers[stage].update(index, y, mean, var)
+        p = self.predictor.predictive(x, self.samples)
+        self.gatherers[stage].update(index, y, p.mean, p.var, p.parts)
 
     def validation_step(self, batch: Batch, batch_idx: int) -> None:
         self._evaluation_step(batch, "val")
@@ -167,10 +173,12 @@ class SteeringModule(pl.LightningModule):
             self.recalibrations = {m: fit_recalibration(m, target, mean, raw_var, tau) for m in METHODS}
             self.recalibration = self.recalibrations[self.mc.recalibration]
         var = self.recalibration.variance(raw_var)
+        parts = {name: arrays[name] for name in self.method.parts}
         metrics = self.recalibration.metrics(target, mean, raw_var) | {
             "tau_inv": self.tau_inv,
             "n": int(len(target)),
         }
+        metrics |= {name: float(np.mean(v)) if len(v) else None for name, v in parts.items()}
         loss = float(np.mean((target - mean) ** 2)) if len(target) else math.nan
         # Every rank computed these from the same gathered split: the DDP mean is the value itself.
         sync = self.trainer.world_size > 1
@@ -194,6 +202,7 @@ class SteeringModule(pl.LightningModule):
                 "mean": mean,
                 "var": var,
                 "var_raw": raw_var,
+                **parts,
             },
             "recalibrated": {m: r.metrics(target, mean, raw_var) for m, r in self.recalibrations.items()},
         }

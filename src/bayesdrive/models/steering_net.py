@@ -15,6 +15,11 @@ def _conv_out(size: int, kernel: int, stride: int) -> int:
     return (size - kernel) // stride + 1
 
 
+def _init_output(last: nn.Linear) -> None:
+    nn.init.normal_(last.weight, std=1.0 / last.in_features**0.5)
+    nn.init.zeros_(last.bias)
+
+
 class SteeringNet(nn.Module):
     """5 conv layers (5x5, strides 2,1,2,1,2) and 4 FC layers to one output, dropout after each hidden layer.
 
@@ -71,8 +76,14 @@ class SteeringNet(nn.Module):
             if isinstance(m, nn.Conv2d | nn.Linear):
                 nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
                 nn.init.zeros_(m.bias)
-        last = self.head[-1]
-        nn.init.normal_(last.weight, std=1.0 / last.in_features**0.5)
+        _init_output(self.head[-1])
+
+    def with_outputs(self, outputs: int) -> SteeringNet:
+        """This net with `outputs` values per frame (an uncertainty head's parameters) instead of one."""
+        last = nn.Linear(self.head[-1].in_features, outputs)
+        _init_output(last)
+        self.head[-1] = last
+        return self
 
     def mc_layers(self) -> list[Layer]:
         """Each affine op with its ReLU and noise, in forward order: what the fast samplers and export run."""
@@ -89,4 +100,5 @@ class SteeringNet(nn.Module):
         return bool(stochastic_layers(self))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(N,) curvatures in label scale, or (N, outputs) for a head with several values."""
         return self.head(self.features(x)).squeeze(-1)

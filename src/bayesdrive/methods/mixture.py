@@ -1,0 +1,62 @@
+"""A K-component Gaussian mixture over the curvature (the paper's future work), with MC dropout on top.
+
+Each pass gives weights, means and log-variances of K components. The predictive is the mixture of all
+T x K components (weights / T): its mean, and its variance split into aleatoric (the mean of the passes'
+mixture variances, the spread of the components included: where the road forks that spread is the
+driver's choice, not the network's ignorance) and epistemic (the variance of the passes' mixture means).
+Per frame it also reports how much the weights move over the passes (`weight_spread`, the components'
+mean standard deviation) and whether two or more components carry at least `threshold` of the mean
+weight (`multimodal_fraction`, whose split mean is the fraction of such frames).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from bayesdrive.methods.base import Method, Predictive, check, tensor_moments
+from bayesdrive.methods.gaussian_head import log_variance
+
+
+class Mixture(Method):
+    """Outputs K logits, K means and K log-variances per frame; trained by the mixture NLL."""
+
+    name = "mixture"
+    parts = ("aleatoric_var", "epistemic_var", "weight_spread", "multimodal_fraction")
+
+    def __init__(self, components: int = 3, threshold: float = 0.2) -> None:
+        check(components >= 1, "components", ">= 1", components)
+        check(0.0 < threshold <= 0.5, "threshold", "in (0, 0.5]", threshold)
+        self.components, self.threshold = int(components), float(threshold)
+        self.outputs = 3 * self.components
+
+    def split(self, out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(log-weights, means, log-variances), each (..., K)."""
+        logits, mean, log_var = out.split(self.components, dim=-1)
+        return torch.log_softmax(logits, -1), mean, log_variance(log_var)
+
+    def loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        log_w, mean, log_var = self.split(out)
+        z = (y.unsqueeze(-1) - mean) ** 2 * torch.exp(-log_var)
+        log_p = -0.5 * (log_var + z + math.log(2 * math.pi))
+        return -torch.logsumexp(log_w + log_p, -1).mean()
+
+    def point(self, out: torch.Tensor) -> torch.Tensor:
+        log_w, mean, _ = self.split(out)
+        return (log_w.exp() * mean).sum(-1)
+
+    def predictive(self, out: torch.Tensor, scale: torch.Tensor | float) -> Predictive:
+        log_w, mean, log_var = self.split(out)
+        w, mean, var = log_w.exp(), mean * scale, torch.exp(log_var) * scale**2
+        pass_mean = (w * mean).sum(-1)  # (T, B)
+        pass_var = (w * (var + (mean - pass_mean.unsqueeze(-1)) ** 2)).sum(-1)
+        total_mean, epistemic = tensor_moments(pass_mean)
+        aleatoric = pass_var.mean(0)
+        parts = {
+            "aleatoric_var": aleatoric,
+            "epistemic_var": epistemic,
+            "weight_spread": w.std(0, unbiased=False).mean(-1),
+            "multimodal_fraction": ((w.mean(0) >= self.threshold).sum(-1) >= 2).float(),
+        }
+        return Predictive(total_mean, aleatoric + epistemic, parts)

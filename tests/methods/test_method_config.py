@@ -1,0 +1,64 @@
+"""The `method` group: every option composes and trains through the one pipeline; bad values are one line."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bayesdrive.config import ConfigError, validate
+from bayesdrive.metrics.registry import SUMMARY
+from bayesdrive.training import train
+
+ROOT = Path(__file__).resolve().parents[2]
+METHODS = ("mc_dropout", "gaussian_head", "evidential", "mixture")
+EXTRA: dict[str, tuple[str, ...]] = {}
+SPLIT = ("gaussian_head", "evidential", "mixture")  # methods with aleatoric and epistemic parts
+
+
+def test_default_method_is_mc_dropout(make_config) -> None:
+    cfg = make_config()
+    assert cfg.method._target_ == "bayesdrive.methods.MCDropout"
+    assert cfg.model.method == cfg.method
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (("method=mixture", "method.components=0"), r"method.components must be >= 1"),
+        (("method=evidential", "method.lam=0"), r"method.lam must be > 0"),
+        (("method=gaussian_head", "method.beta=2"), r"method.beta must be in \[0, 1\]"),
+    ],
+)
+def test_bad_method_values_name_the_key(make_config, overrides, message) -> None:
+    with pytest.raises(ConfigError, match=message):
+        validate(make_config(*overrides))
+
+
+def test_bad_method_value_is_one_line_from_the_app(tmp_path: Path) -> None:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    args = ["debug=fast", "method=mixture", "method.components=0", f"hydra.run.dir={tmp_path}"]
+    proc = subprocess.run(
+        [sys.executable, "train.py", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode != 0
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last == "error: method.components must be >= 1, got 0"
+    failed = json.loads((tmp_path / "metrics.json").read_text())
+    assert failed["status"] == "failed" and "val" not in failed
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_trains_and_reports_the_same_metrics(make_config, tmp_path: Path, method: str) -> None:
+    record = train(make_config(f"method={method}", *EXTRA.get(method, ())))
+    test = record["test"]
+    assert record["status"] == "completed" and test["n"] > 0
+    assert set(SUMMARY) <= set(test) and test["rmse"] > 0
+    parts = {"aleatoric_var", "epistemic_var"} & set(test)
+    assert parts == ({"aleatoric_var", "epistemic_var"} if method in SPLIT else set())
+    assert all(test[p] > 0 for p in parts)
+    saved = np.load(tmp_path / "predictions" / "test.npz")
+    assert parts <= set(saved.files) and len(saved["mean"]) == test["n"]
