@@ -3,7 +3,7 @@ defaults:
   - train_schema
   - _self_
   - dropout: spatial
-  - method: mc_dropout   # the uncertainty method: mc_dropout, gaussian_head, evidential, mixture
+  - method: mc_dropout   # the uncertainty method: mc_dropout, gaussian_head, evidential, mixture, ensemble
   - model: steering
   - vehicle: generic   # before data: a data config may override it (udacity_ch2 -> mkz)
   - trainer: cpu       # before data: a log source's recipe sets the training length (data/recipe)

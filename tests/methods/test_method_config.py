@@ -14,8 +14,8 @@ from bayesdrive.metrics.registry import SUMMARY
 from bayesdrive.training import train
 
 ROOT = Path(__file__).resolve().parents[2]
-METHODS = ("mc_dropout", "gaussian_head", "evidential", "mixture")
-EXTRA: dict[str, tuple[str, ...]] = {}
+METHODS = ("mc_dropout", "gaussian_head", "evidential", "mixture", "ensemble")
+EXTRA = {"ensemble": ("method.members=2",)}
 SPLIT = ("gaussian_head", "evidential", "mixture")  # methods with aleatoric and epistemic parts
 
 
@@ -28,6 +28,7 @@ def test_default_method_is_mc_dropout(make_config) -> None:
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
+        (("method=ensemble", "method.members=1"), r"method.members must be >= 2"),
         (("method=mixture", "method.components=0"), r"method.components must be >= 1"),
         (("method=evidential", "method.lam=0"), r"method.lam must be > 0"),
         (("method=gaussian_head", "method.beta=2"), r"method.beta must be in \[0, 1\]"),
