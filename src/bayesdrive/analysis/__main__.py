@@ -1,4 +1,5 @@
-"""`python -m bayesdrive.analysis compare SWEEP_DIR [SWEEP_DIR ...]`: statistics, verdicts and figures."""
+"""`python -m bayesdrive.analysis compare SWEEP_DIR [SWEEP_DIR ...]`: statistics, verdicts and figures;
+`python -m bayesdrive.analysis ensemble SWEEP_DIR [--by KEY,...]`: a sweep's seeds as ensembles."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from pathlib import Path
 
 from bayesdrive.analysis.claims import PAPER_CLAIMS, load_claims
 from bayesdrive.analysis.compare import METRICS, compare
+from bayesdrive.analysis.ensemble import ensembles
 from bayesdrive.analysis.report import summary_paragraph, write_report
 from bayesdrive.config import InputError
 
@@ -23,11 +25,36 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--seed", type=int, default=0, help="seed of the bootstrap resampling")
     c.add_argument("--wandb", action="store_true", help="log the report as a W&B analysis run of the sweep")
     c.add_argument("--wandb-project", default="bayesdrive", help="W&B project of the analysis run")
+    e = sub.add_parser(
+        "ensemble", help="assemble each group's seeds into an ensemble, written as its own group"
+    )
+    e.add_argument("dirs", nargs="+", type=Path, help="sweep folders whose jobs saved their predictions")
+    e.add_argument(
+        "--by", help="comma-separated override keys, one ensemble per value (default: swept factors)"
+    )
+    e.add_argument("--out", type=Path, help="folder of the ensembles (default: <first dir>/ensembles)")
     return p
+
+
+def _keys(text: str | None) -> list[str] | None:
+    return [k.strip() for k in text.split(",") if k.strip()] if text else None
+
+
+def ensemble_main(args: argparse.Namespace) -> int:
+    try:
+        written = ensembles(args.dirs, _keys(args.by), args.out or args.dirs[0] / "ensembles")
+    except InputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for label, folder in written.items():
+        print(f"{label}: {folder}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    if args.command == "ensemble":
+        return ensemble_main(args)
     try:
         claims = load_claims(args.claims) if args.claims else PAPER_CLAIMS
         metrics = [m.strip() for m in args.metrics.split(",") if m.strip()] if args.metrics else METRICS
