@@ -39,7 +39,9 @@ def combinations(params: dict) -> int:
     return n
 
 
-@pytest.mark.parametrize(("name", "jobs"), [("paper", 20), ("dropout_family", 25), ("keep_prob_grid", 90)])
+@pytest.mark.parametrize(
+    ("name", "jobs"), [("paper", 20), ("dropout_family", 25), ("keep_prob_grid", 90), ("methods", 25)]
+)
 def test_training_sweeps_compose_on_the_paper_settings(name: str, jobs: int) -> None:
     params, cfg = sweep_params(name)
     assert combinations(params) == jobs and str(cfg.hydra.mode) == "RunMode.MULTIRUN"
