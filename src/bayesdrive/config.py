@@ -158,6 +158,9 @@ class ControlConfig:
     kappa: float = MISSING
     share: str = MISSING
     var_unit: float | None = None
+    uncertainty: str = (
+        "total"  # total | epistemic: the variance the rule reads (epistemic: the method's part)
+    )
     net_feedback: bool = MISSING
     feedback: Any = MISSING
     intervention: InterventionConfig = field(default_factory=InterventionConfig)
@@ -179,6 +182,7 @@ class ReplayConfig:
 
 
 DRIVE_TASKS = ("episode", "replay")
+UNCERTAINTIES = ("total", "epistemic")
 
 
 @dataclass
@@ -290,6 +294,12 @@ def validate_drive(cfg: DictConfig) -> None:
     _check_common(cfg)
     for key in ("departure_m", "abort_m", "half_width_m"):
         _check(cfg.sim[key] > 0, f"sim.{key}", "> 0", cfg.sim[key])
+    _check(
+        cfg.control.uncertainty in UNCERTAINTIES,
+        "control.uncertainty",
+        f"one of {', '.join(UNCERTAINTIES)}",
+        cfg.control.uncertainty,
+    )
     inter = cfg.control.intervention
     _check(0 <= inter.threshold <= 1, "control.intervention.threshold", "in [0, 1]", inter.threshold)
     _check(inter.steps >= 0, "control.intervention.steps", ">= 0", inter.steps)

@@ -62,6 +62,7 @@ def test_episode_writes_metrics_plot_animation_and_trace(tmp_path):
         ("human.noise_std=-1", "human.noise_std"),
         ("task=fly", "task"),
         ("control.share=cubic", "control.share"),
+        ("control.uncertainty=aleatoric", "control.uncertainty"),
     ],
 )
 def test_bad_input_names_the_key_and_writes_no_record(tmp_path, override, key):

@@ -49,7 +49,10 @@ def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
     data = checkpoint_config(path)["data"]
     shape, color = data["image_shape"], str(data.get("color", "rgb"))
     mc: SamplerConfig = OmegaConf.to_object(cfg.mc)  # type: ignore[assignment]
-    perception = NetworkPerception(load_predictor(path, mc), mc.samples, color=color)
+    predictor = load_predictor(path, mc)
+    perception = NetworkPerception(
+        predictor, mc.samples, color=color, uncertainty=str(cfg.control.uncertainty)
+    )
     return perception, (int(shape[1]), int(shape[2]))
 
 

@@ -77,11 +77,25 @@ class OraclePerception:
 
 
 class NetworkPerception:
-    """The predictive of a trained network: T = `samples` passes per frame, variance as recalibrated."""
+    """The predictive of a trained network: T = `samples` passes per frame, variance as recalibrated, or
+    only the method's epistemic part (`uncertainty=epistemic`, raw), for the share rule to read."""
 
-    def __init__(self, predictor: Predictor, samples: int, batch: int = 256, color: str = "rgb") -> None:
+    def __init__(
+        self,
+        predictor: Predictor,
+        samples: int,
+        batch: int = 256,
+        color: str = "rgb",
+        uncertainty: str = "total",
+    ) -> None:
         if samples < 1:
             raise ConfigError(f"mc.samples must be >= 1, got {samples!r}")
+        self.part = None if uncertainty == "total" else f"{uncertainty}_var"
+        if self.part is not None and self.part not in predictor.method.parts:
+            raise ConfigError(
+                f"control.uncertainty={uncertainty} needs a method with that variance part, "
+                f"got method={predictor.method.name}"
+            )
         self.color = color  # the colour space the network was trained in (data.color)
         self.predictor = predictor
         self.samples = int(samples)
@@ -95,7 +109,13 @@ class NetworkPerception:
         self, frames: np.ndarray, truth: np.ndarray, conditions: list[str]
     ) -> tuple[np.ndarray, np.ndarray]:
         parts = [
-            self.predictor.predict(to_tensor(frames[start : start + self.batch], self.color), self.samples)
+            self._predict(to_tensor(frames[start : start + self.batch], self.color))
             for start in range(0, len(frames), self.batch)
         ]
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+    def _predict(self, x: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        if self.part is None:
+            return self.predictor.predict(x, self.samples)
+        p = self.predictor.predictive(x, self.samples)
+        return p.mean.double().numpy(), p.parts[self.part].double().numpy()
