@@ -110,6 +110,3 @@ class Ensemble(Method):
 
     def predictive(self, out: torch.Tensor, scale: torch.Tensor | float) -> Predictive:
         return self.head.predictive(_pooled(out, 2), scale)
-
-    def samples(self, out: torch.Tensor, scale: torch.Tensor | float) -> torch.Tensor:
-        return self.head.samples(_pooled(out, 2), scale)
