@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -127,14 +128,17 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
 
     status = "completed"
     ckpt = cfg.ckpt_path
+    timing: dict[str, float] = {}
     if cfg.train:
-        trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt)
+        with _timed(timing, "fit_s"):
+            trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt)
         status = "diverged" if model.diverged else status
         ckpt = _best_checkpoint(trainer)
     if status == "completed":
         trainer.validate(model, datamodule=datamodule, ckpt_path=ckpt, verbose=False)
         if cfg.test:
-            trainer.test(model, datamodule=datamodule, ckpt_path=ckpt or None, verbose=False)
+            with _timed(timing, "test_s"):
+                trainer.test(model, datamodule=datamodule, ckpt_path=ckpt or None, verbose=False)
 
     results = model.results
     if ckpt and trainer.is_global_zero and model.recalibrations:
@@ -151,6 +155,7 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
         | {"epochs": len(model.history["val_loss"]), **model.history},
         curves={split: r["curves"] for split, r in results.items()},
         recalibration=_recalibration_section(model),
+        timing=_timing_section(timing, model.results),
         runtime_s=round(time.time() - started, 2),
         checkpoint=ckpt,
     )
@@ -164,6 +169,21 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
         print(f"run folder: {output_dir.resolve()}")
     finish_runs(trainer, record)  # each job closes its own W&B run (a multirun's next job opens a new one)
     return record
+
+
+@contextlib.contextmanager
+def _timed(timing: dict[str, float], key: str) -> Iterator[None]:
+    t0 = time.perf_counter()
+    yield
+    timing[key] = round(time.perf_counter() - t0, 2)
+
+
+def _timing_section(timing: dict[str, float], results: dict[str, dict[str, Any]]) -> dict[str, float]:
+    """Each method's cost: training seconds, and the test pass's frames/s at its own sample count."""
+    n = (results.get("test") or {}).get("metrics", {}).get("n")
+    if n and timing.get("test_s"):
+        timing["test_frames_per_s"] = round(n / timing["test_s"], 1)
+    return timing
 
 
 def _recalibration_section(model: SteeringModule) -> dict[str, Any]:

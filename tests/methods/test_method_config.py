@@ -61,5 +61,31 @@ def test_every_method_trains_and_reports_the_same_metrics(make_config, tmp_path:
     parts = {"aleatoric_var", "epistemic_var"} & set(test)
     assert parts == ({"aleatoric_var", "epistemic_var"} if method in SPLIT else set())
     assert all(test[p] > 0 for p in parts)
+    assert record["timing"]["fit_s"] > 0 and record["timing"]["test_frames_per_s"] > 0
     saved = np.load(tmp_path / "predictions" / "test.npz")
     assert parts <= set(saved.files) and len(saved["mean"]) == test["n"]
+
+
+@pytest.mark.parametrize("method", ["mixture", "ensemble"])
+def test_same_seed_same_numbers(make_config, tmp_path: Path, method: str) -> None:
+    runs = [
+        train(make_config(f"method={method}", *EXTRA.get(method, ()), output_dir=tmp_path / str(i)))
+        for i in range(2)
+    ]
+    assert runs[0]["test"] == runs[1]["test"] and runs[0]["convergence"] == runs[1]["convergence"]
+    for split in ("val", "test"):
+        a, b = (np.load(tmp_path / str(i) / "predictions" / f"{split}.npz") for i in range(2))
+        assert all(np.array_equal(a[k], b[k]) for k in a.files)
+
+
+# The default world and recipe: every method learns to steer (measured ratios of test RMSE
+# to predicting zero, seed 0, in docs/METHODS.md).
+LEARN = ("trainer.max_epochs=3", "mc.samples=10", "callbacks=none", "logger=none", "mc.precision=fp32")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_beats_predicting_zero(make_config, method: str) -> None:
+    record = train(make_config(*LEARN, f"method={method}", *EXTRA.get(method, ()), tiny=False))
+    for split in ("val", "test"):
+        assert record[split]["rmse"] < record["baselines"][split]["rmse_zero"]

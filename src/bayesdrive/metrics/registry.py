@@ -42,6 +42,8 @@ _ALL = (
     Metric("best_epoch", "lower", "epochs", "the (1-based) epoch of the lowest validation loss"),
     Metric("val_loss_auc", "lower", "", "area under the normalised validation-loss curve"),
     Metric("runtime_s", "lower", "s", "wall time of the job"),
+    Metric("fit_s", "lower", "s", "wall time of training (record section `timing`)"),
+    Metric("test_frames_per_s", "higher", "frames/s", "test pass throughput at the method's sample count"),
 )
 METRICS: dict[str, Metric] = {m.name: m for m in _ALL}
 
