@@ -3,3 +3,4 @@
 _target_: bayesdrive.methods.Mixture
 components: 3
 threshold: 0.2
+beta: 0.0        # > 0: beta-NLL, each frame weighted by its detached mixture variance^beta

@@ -7,6 +7,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from bayesdrive.metrics.registry import PARTS
 from bayesdrive.metrics.registry import SUMMARY as SUMMARY_METRICS
 
 
@@ -28,7 +29,7 @@ def print_summary(record: dict[str, Any], console: Console | None = None) -> Non
     for split in splits:
         table.add_column(split, justify="right")
     baselines = record.get("baselines", {})
-    for key in SUMMARY_METRICS:
+    for key in SUMMARY_METRICS + tuple(k for k in PARTS if any(k in record[s] for s in splits)):
         table.add_row(key, *(_fmt(record[s].get(key)) for s in splits))
     for key in ("rmse_zero", "rmse_mean"):
         table.add_row(f"baseline {key}", *(_fmt(baselines.get(s, {}).get(key)) for s in splits))

@@ -8,6 +8,7 @@ from torch import nn
 
 from bayesdrive.config import ConfigError
 from bayesdrive.methods import Ensemble, EnsembleNet, GaussianHead, MCDropout
+from bayesdrive.methods.gaussian_head import log_variance
 from bayesdrive.models import SteeringNet
 
 SHAPE = (3, 40, 80)
@@ -74,7 +75,7 @@ def test_pooled_predictive_is_the_members_mixture() -> None:
 def test_noise_head_members_add_their_mean_variance() -> None:
     out = torch.randn(1, 7, 4, 2)  # one pass, 4 members, (mean, log-variance)
     p = Ensemble(members=4, head=GaussianHead()).predictive(out, 1.0)
-    means, variances = out[0, :, :, 0], out[0, :, :, 1].exp()
+    means, variances = out[0, :, :, 0], log_variance(out[0, :, :, 1]).exp()
     torch.testing.assert_close(p.mean, means.mean(1))
     torch.testing.assert_close(p.var, means.var(1, unbiased=False) + variances.mean(1))
     torch.testing.assert_close(p.parts["aleatoric_var"], variances.mean(1))

@@ -7,6 +7,7 @@ from torch.distributions import Categorical, MixtureSameFamily, Normal, StudentT
 
 from bayesdrive.methods import Evidential, GaussianHead, MCDropout, Mixture
 from bayesdrive.methods.evidential import nig, nig_nll
+from bayesdrive.methods.gaussian_head import LOG_VAR_MAX, log_variance
 
 torch.manual_seed(0)
 OUT = torch.randn(7, 12)  # raw outputs: 7 frames, up to 12 values
@@ -25,7 +26,7 @@ def test_mc_dropout_is_mse_and_the_passes_moments() -> None:
 
 def test_gaussian_nll_matches_torch_and_beta_weights_by_the_variance() -> None:
     out = OUT[:, :2]
-    var = out[:, 1].exp()
+    var = log_variance(out[:, 1]).exp()
     expected = F.gaussian_nll_loss(out[:, 0], Y, var, full=True, eps=0.0)
     torch.testing.assert_close(GaussianHead().loss(out, Y), expected)
     per_frame = F.gaussian_nll_loss(out[:, 0], Y, var, full=True, eps=0.0, reduction="none")
@@ -37,6 +38,15 @@ def test_beta_nll_stops_the_weight_s_gradient() -> None:
     GaussianHead(beta=1.0).loss(out, Y).backward()
     # d/d mean of var * (y - mu)^2 / (2 var) = -(y - mu): the variance no longer scales the mean's gradient
     torch.testing.assert_close(out.grad[:, 0], -(Y - out[:, 0].detach()) / len(Y))
+
+
+def test_log_variance_has_a_smooth_ceiling_and_is_near_identity_inside() -> None:
+    raw = torch.tensor([-3.0, 0.0, 2.0, 50.0], requires_grad=True)
+    log_var = log_variance(raw)
+    torch.testing.assert_close(log_var[:2], raw[:2], atol=0.02, rtol=0)
+    assert log_var[-1] <= LOG_VAR_MAX and log_var[2] < 2.0
+    log_var.sum().backward()
+    assert (raw.grad > 0).all()  # no dead gradient at the ceiling's approach
 
 
 def test_nig_nll_is_the_student_t_log_density() -> None:
@@ -56,13 +66,15 @@ def test_evidential_loss_adds_lam_times_the_regulariser() -> None:
 def test_mixture_nll_matches_mixture_same_family() -> None:
     method = Mixture(components=4)
     logits, mean, log_var = OUT.split(4, dim=-1)
-    dist = MixtureSameFamily(Categorical(logits=logits), Normal(mean, (0.5 * log_var).exp()))
+    dist = MixtureSameFamily(Categorical(logits=logits), Normal(mean, (0.5 * log_variance(log_var)).exp()))
     torch.testing.assert_close(method.loss(OUT, Y), -dist.log_prob(Y).mean())
 
 
-def test_one_component_mixture_is_the_gaussian_head() -> None:
+def test_one_component_mixture_is_the_gaussian_head_with_or_without_beta() -> None:
     out = torch.stack([torch.zeros(7), OUT[:, 0], OUT[:, 1]], dim=-1)
-    torch.testing.assert_close(Mixture(components=1).loss(out, Y), GaussianHead().loss(OUT[:, :2], Y))
+    for beta in (0.0, 0.5):
+        mixture, gaussian = Mixture(components=1, beta=beta), GaussianHead(beta=beta)
+        torch.testing.assert_close(mixture.loss(out, Y), gaussian.loss(OUT[:, :2], Y))
 
 
 @pytest.mark.parametrize("method", [GaussianHead(), Evidential(), Mixture(components=3)])
@@ -77,7 +89,7 @@ def test_gaussian_head_parts_are_mean_variance_and_variance_of_means() -> None:
     out = torch.randn(6, 7, 2)
     p = GaussianHead().predictive(out, 0.1)
     torch.testing.assert_close(p.mean, (0.1 * out[..., 0]).mean(0))
-    torch.testing.assert_close(p.parts["aleatoric_var"], (0.01 * out[..., 1].exp()).mean(0))
+    torch.testing.assert_close(p.parts["aleatoric_var"], (0.01 * log_variance(out[..., 1]).exp()).mean(0))
     torch.testing.assert_close(p.parts["epistemic_var"], (0.1 * out[..., 0]).var(0, unbiased=False))
 
 
@@ -97,7 +109,7 @@ def test_mixture_predictive_is_the_pooled_mixtures_moments() -> None:
     logits, mean, log_var = out.split(2, dim=-1)
     w = torch.softmax(logits, -1) / 5  # all T x K components
     pooled_mean = (w * mean).sum((0, 2))
-    pooled_var = (w * (log_var.exp() + mean**2)).sum((0, 2)) - pooled_mean**2
+    pooled_var = (w * (log_variance(log_var).exp() + mean**2)).sum((0, 2)) - pooled_mean**2
     torch.testing.assert_close(p.mean, pooled_mean)
     torch.testing.assert_close(p.var, pooled_var)
 

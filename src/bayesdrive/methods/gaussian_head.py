@@ -10,19 +10,29 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 
 from bayesdrive.methods.base import Method, Predictive, check, tensor_moments
 
-LOG_VAR_LIMIT = 15.0  # |log-variance| in label scale: keeps exp() finite in bf16-trained heads
+# Log-variance bounds in label scale (labels have RMS 1): below, a floor that keeps exp() finite; above, a
+# smooth ceiling at std e^2 = 7.4 label RMS. Unbounded, the dropout noise on the hidden layers makes a few
+# passes' log-variance large, and exp() turns them into variances that dominate the mean over the passes.
+LOG_VAR_MIN, LOG_VAR_MAX = -15.0, 4.0
 
 
 def log_variance(raw: torch.Tensor) -> torch.Tensor:
-    return raw.clamp(-LOG_VAR_LIMIT, LOG_VAR_LIMIT)
+    """The head's raw value as a log-variance: identity well inside the bounds, smooth below the ceiling."""
+    return (LOG_VAR_MAX - F.softplus(LOG_VAR_MAX - raw)).clamp_min(LOG_VAR_MIN)
 
 
 def gaussian_nll(y: torch.Tensor, mean: torch.Tensor, log_var: torch.Tensor) -> torch.Tensor:
     """Per-element -log N(y; mean, exp(log_var)), the full form with its log(2 pi) / 2."""
     return 0.5 * (log_var + (y - mean) ** 2 * torch.exp(-log_var) + math.log(2 * math.pi))
+
+
+def beta_weighted(nll: torch.Tensor, var: torch.Tensor, beta: float) -> torch.Tensor:
+    """beta-NLL: each frame's NLL times its detached predicted variance^beta (beta = 0: the plain NLL)."""
+    return nll * var.detach() ** beta if beta else nll
 
 
 def split_variance(means: torch.Tensor, variances: torch.Tensor) -> Predictive:
@@ -45,10 +55,7 @@ class GaussianHead(Method):
 
     def loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         log_var = log_variance(out[..., 1])
-        nll = gaussian_nll(y, out[..., 0], log_var)
-        if self.beta:
-            nll = nll * torch.exp(log_var.detach() * self.beta)
-        return nll.mean()
+        return beta_weighted(gaussian_nll(y, out[..., 0], log_var), torch.exp(log_var), self.beta).mean()
 
     def point(self, out: torch.Tensor) -> torch.Tensor:
         return out[..., 0]

@@ -16,19 +16,29 @@ import math
 import torch
 
 from bayesdrive.methods.base import Method, Predictive, check, tensor_moments
-from bayesdrive.methods.gaussian_head import log_variance
+from bayesdrive.methods.gaussian_head import beta_weighted, log_variance
+
+
+def mixture_moments(
+    w: torch.Tensor, mean: torch.Tensor, var: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean and variance of each mixture (weights, means, variances over the last dim)."""
+    m = (w * mean).sum(-1)
+    return m, (w * (var + (mean - m.unsqueeze(-1)) ** 2)).sum(-1)
 
 
 class Mixture(Method):
-    """Outputs K logits, K means and K log-variances per frame; trained by the mixture NLL."""
+    """Outputs K logits, K means and K log-variances per frame; trained by the mixture NLL (`beta` > 0:
+    beta-NLL, each frame weighted by its detached mixture variance^beta, as in the Gaussian head)."""
 
     name = "mixture"
     parts = ("aleatoric_var", "epistemic_var", "weight_spread", "multimodal_fraction")
 
-    def __init__(self, components: int = 3, threshold: float = 0.2) -> None:
+    def __init__(self, components: int = 3, threshold: float = 0.2, beta: float = 0.0) -> None:
         check(components >= 1, "components", ">= 1", components)
         check(0.0 < threshold <= 0.5, "threshold", "in (0, 0.5]", threshold)
-        self.components, self.threshold = int(components), float(threshold)
+        check(0.0 <= beta <= 1.0, "beta", "in [0, 1]", beta)
+        self.components, self.threshold, self.beta = int(components), float(threshold), float(beta)
         self.outputs = 3 * self.components
 
     def split(self, out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -40,7 +50,8 @@ class Mixture(Method):
         log_w, mean, log_var = self.split(out)
         z = (y.unsqueeze(-1) - mean) ** 2 * torch.exp(-log_var)
         log_p = -0.5 * (log_var + z + math.log(2 * math.pi))
-        return -torch.logsumexp(log_w + log_p, -1).mean()
+        nll = -torch.logsumexp(log_w + log_p, -1)
+        return beta_weighted(nll, mixture_moments(log_w.exp(), mean, torch.exp(log_var))[1], self.beta).mean()
 
     def point(self, out: torch.Tensor) -> torch.Tensor:
         log_w, mean, _ = self.split(out)
@@ -48,9 +59,8 @@ class Mixture(Method):
 
     def predictive(self, out: torch.Tensor, scale: torch.Tensor | float) -> Predictive:
         log_w, mean, log_var = self.split(out)
-        w, mean, var = log_w.exp(), mean * scale, torch.exp(log_var) * scale**2
-        pass_mean = (w * mean).sum(-1)  # (T, B)
-        pass_var = (w * (var + (mean - pass_mean.unsqueeze(-1)) ** 2)).sum(-1)
+        w = log_w.exp()
+        pass_mean, pass_var = mixture_moments(w, mean * scale, torch.exp(log_var) * scale**2)  # (T, B)
         total_mean, epistemic = tensor_moments(pass_mean)
         aleatoric = pass_var.mean(0)
         parts = {

@@ -63,6 +63,9 @@ def _view(*keys: str) -> tuple[str, ...]:
 SUMMARY = _view(
     "rmse", "mae", "nll", "mue", "calibration_error", "z_abs", "coverage_95", "spearman", "ause"
 )  # fmt: skip
+PARTS = _view(
+    "aleatoric_var", "epistemic_var", "weight_spread", "multimodal_fraction"
+)  # where a method has them
 REPORT = _view("rmse", "nll", "mue", "calibration_error", "coverage_95", "spearman", "ause")
 T_CURVE = _view("rmse", "nll", "calibration_error", "mue", "spearman", "ause")
 COMPARE = _view(
