@@ -117,12 +117,14 @@ def test_mixture_predictive_is_the_pooled_mixtures_moments() -> None:
 def test_mixture_reports_weight_spread_and_two_mode_frames() -> None:
     method = Mixture(components=3, threshold=0.3)
     big = 10.0
-    one_mode = torch.tensor([big, 0.0, 0.0])
-    two_modes = torch.tensor([big, big, 0.0])
-    logits = torch.stack([one_mode, two_modes]).expand(4, 2, 3)  # the same weights on every pass
-    out = torch.cat([logits, torch.zeros(4, 2, 6)], dim=-1)
+    one_heavy, two_heavy = torch.tensor([big, 0.0, 0.0]), torch.tensor([big, big, 0.0])
+    logits = torch.stack([one_heavy, two_heavy, two_heavy]).expand(4, 3, 3)  # the same on every pass
+    apart, together = torch.tensor([-3.0, 3.0, 0.0]), torch.tensor([0.0, 1.5, 0.0])  # unit variances
+    means = torch.stack([apart, apart, together]).expand(4, 3, 3)
+    out = torch.cat([logits, means, torch.zeros(4, 3, 3)], dim=-1)
     p = method.predictive(out, 1.0)
-    assert p.parts["multimodal_fraction"].tolist() == [0.0, 1.0]
+    # two heavy components 6 sigma apart: two modes; 1.5 sigma apart (< 1 + 1): one peak
+    assert p.parts["multimodal_fraction"].tolist() == [0.0, 1.0, 0.0]
     assert p.parts["weight_spread"].abs().max() < 1e-6
     moving = out.clone()
     moving[::2, :, 0] = -big  # component 0 on and off over the passes

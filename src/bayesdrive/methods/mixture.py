@@ -5,8 +5,9 @@ T x K components (weights / T): its mean, and its variance split into aleatoric 
 mixture variances, the spread of the components included: where the road forks that spread is the
 driver's choice, not the network's ignorance) and epistemic (the variance of the passes' mixture means).
 Per frame it also reports how much the weights move over the passes (`weight_spread`, the components'
-mean standard deviation) and whether two or more components carry at least `threshold` of the mean
-weight (`multimodal_fraction`, whose split mean is the fraction of such frames).
+mean standard deviation) and whether two components that each carry at least `threshold` of the mean
+weight are apart by more than the sum of their standard deviations (`multimodal_fraction`, whose split
+mean is the fraction of such frames; two equal Gaussians make a two-peaked density from about there on).
 """
 
 from __future__ import annotations
@@ -53,20 +54,27 @@ class Mixture(Method):
         nll = -torch.logsumexp(log_w + log_p, -1)
         return beta_weighted(nll, mixture_moments(log_w.exp(), mean, torch.exp(log_var))[1], self.beta).mean()
 
+    def multimodal(self, w: torch.Tensor, mean: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
+        """(B,) 1.0 where two components of weight >= threshold are apart by more than sigma_i + sigma_j."""
+        heavy = w >= self.threshold
+        sigma = var.sqrt()
+        apart = (mean.unsqueeze(-1) - mean.unsqueeze(-2)).abs() > sigma.unsqueeze(-1) + sigma.unsqueeze(-2)
+        return (heavy.unsqueeze(-1) & heavy.unsqueeze(-2) & apart).flatten(1).any(-1).float()
+
     def point(self, out: torch.Tensor) -> torch.Tensor:
         log_w, mean, _ = self.split(out)
         return (log_w.exp() * mean).sum(-1)
 
     def predictive(self, out: torch.Tensor, scale: torch.Tensor | float) -> Predictive:
         log_w, mean, log_var = self.split(out)
-        w = log_w.exp()
-        pass_mean, pass_var = mixture_moments(w, mean * scale, torch.exp(log_var) * scale**2)  # (T, B)
+        w, mean, var = log_w.exp(), mean * scale, torch.exp(log_var) * scale**2
+        pass_mean, pass_var = mixture_moments(w, mean, var)  # (T, B)
         total_mean, epistemic = tensor_moments(pass_mean)
         aleatoric = pass_var.mean(0)
         parts = {
             "aleatoric_var": aleatoric,
             "epistemic_var": epistemic,
             "weight_spread": w.std(0, unbiased=False).mean(-1),
-            "multimodal_fraction": ((w.mean(0) >= self.threshold).sum(-1) >= 2).float(),
+            "multimodal_fraction": self.multimodal(w.mean(0), mean.mean(0), var.mean(0)),
         }
         return Predictive(total_mean, aleatoric + epistemic, parts)

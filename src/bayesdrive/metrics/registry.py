@@ -35,7 +35,12 @@ _ALL = (
     Metric("aleatoric_var", "lower", "1/m^2", "mean aleatoric (noise) variance, where the method has one"),
     Metric("epistemic_var", "lower", "1/m^2", "mean epistemic (model) variance, where the method has one"),
     Metric("weight_spread", "lower", "", "mixture weights' mean standard deviation over the T passes"),
-    Metric("multimodal_fraction", "nominal", "", "frames with >= 2 mixture components above the threshold"),
+    Metric(
+        "multimodal_fraction",
+        "nominal",
+        "",
+        "frames with 2 heavy mixture components apart by > sigma_i + sigma_j",
+    ),
     Metric("density_spearman", "higher", "", "rank correlation of sigma and training-label scarcity"),
     Metric("epochs_to_converge", "lower", "epochs", "epochs until the validation loss settles"),
     Metric("best_val_loss", "lower", "1/m^2", "lowest validation MSE"),

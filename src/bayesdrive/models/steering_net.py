@@ -15,9 +15,12 @@ def _conv_out(size: int, kernel: int, stride: int) -> int:
     return (size - kernel) // stride + 1
 
 
-def _init_output(last: nn.Linear) -> None:
-    nn.init.normal_(last.weight, std=1.0 / last.in_features**0.5)
+def _init_output(last: nn.Linear, gain: float = 1.0) -> None:
+    nn.init.normal_(last.weight, std=gain / last.in_features**0.5)
     nn.init.zeros_(last.bias)
+
+
+HEAD_GAIN = 0.1
 
 
 class SteeringNet(nn.Module):
@@ -66,6 +69,7 @@ class SteeringNet(nn.Module):
         head.append(nn.Linear(in_features, 1))
         self.head = nn.Sequential(*head)
         self.input_shape = (int(input_shape[0]), int(input_shape[1]), int(input_shape[2]))
+        self.output_gain = 1.0  # std of the output layer's init x sqrt(fan-in); a head starts smaller
         self.flat_features = in_ch * height * width
         self.reset_parameters()
 
@@ -76,13 +80,17 @@ class SteeringNet(nn.Module):
             if isinstance(m, nn.Conv2d | nn.Linear):
                 nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
                 nn.init.zeros_(m.bias)
-        _init_output(self.head[-1])
+        _init_output(self.head[-1], self.output_gain)
 
     def with_outputs(self, outputs: int) -> SteeringNet:
-        """This net with `outputs` values per frame (an uncertainty head's parameters) instead of one."""
-        last = nn.Linear(self.head[-1].in_features, outputs)
-        _init_output(last)
-        self.head[-1] = last
+        """This net with `outputs` values per frame (an uncertainty head's parameters) instead of one.
+
+        The head starts near zero (gain 0.1): every component a unit Gaussian at 0 with equal weight, so the
+        predictive starts as predict-zero instead of at random means and variances of a few label RMS.
+        """
+        self.output_gain = HEAD_GAIN
+        self.head[-1] = nn.Linear(self.head[-1].in_features, outputs)
+        _init_output(self.head[-1], self.output_gain)
         return self
 
     def mc_layers(self) -> list[Layer]:
