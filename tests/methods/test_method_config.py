@@ -80,7 +80,7 @@ def test_same_seed_same_numbers(make_config, tmp_path: Path, method: str) -> Non
 
 # The default world and recipe: every method learns to steer (measured ratios of test RMSE
 # to predicting zero, seed 0, in docs/METHODS.md).
-LEARN = ("trainer.max_epochs=3", "mc.samples=10", "callbacks=none", "logger=none", "mc.precision=fp32")
+LEARN = ("mc.samples=10", "callbacks=none", "logger=none")
 
 
 @pytest.mark.slow
