@@ -9,7 +9,7 @@ import yaml
 from planted import write_job
 
 from bayesdrive.analysis.__main__ import main
-from bayesdrive.analysis.jobs import load_jobs
+from bayesdrive.analysis.jobs import load_jobs, sweep_progress
 from bayesdrive.metrics import split_metrics
 
 FRAMES = 40
@@ -66,6 +66,11 @@ def test_the_ensemble_is_a_group_of_its_own_beside_its_members(tmp_path: Path) -
     assert "dropout=spatial, ensemble=seeds" in labels and "dropout=element, ensemble=seeds" in labels
     assert main(["ensemble", str(sweep), "--by", "dropout"]) == 0  # again: earlier ensembles are not members
     assert sorted(p.name for p in (sweep / "ensembles").iterdir()) == ["0", "1"]
+    (sweep / "multirun.yaml").write_text(
+        yaml.safe_dump({"task_name": "train", "hydra": {"sweeper": {"n_trials": 5}}})
+    )
+    (progress,) = sweep_progress([sweep], load_jobs([sweep]))
+    assert progress["finished"] == 5 and progress["missing"] == 0  # the sweep's own jobs only
 
 
 def test_members_differing_in_more_than_the_seed_are_refused_naming_the_key(tmp_path: Path, capsys) -> None:

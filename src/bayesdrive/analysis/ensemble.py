@@ -21,14 +21,21 @@ from typing import Any
 import numpy as np
 import yaml
 
-from bayesdrive.analysis.jobs import DEFAULT, Job, assign_factors, differing_keys, group_label, load_jobs
+from bayesdrive.analysis.jobs import (
+    ASSEMBLED,
+    DEFAULT,
+    Job,
+    assign_factors,
+    differing_keys,
+    group_label,
+    load_jobs,
+)
 from bayesdrive.config import ConfigError
 from bayesdrive.metrics import split_curves
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.records import atomic_write, atomic_write_json
 
 SPLITS = ("val", "test")
-OVERRIDE = "ensemble=seeds"
 
 
 def pooled(members: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -119,7 +126,7 @@ def write_ensemble(folder: Path, members: Sequence[Job]) -> dict[str, Any]:
     overrides = yaml.safe_load((source / "overrides.yaml").read_text()) or []
     overrides = [o for o in overrides if not str(o).lstrip("+").startswith("seed=")]
     _write_yaml(folder / ".hydra" / "config.yaml", config | {"ensemble": record["ensemble"]})
-    _write_yaml(folder / ".hydra" / "overrides.yaml", [*overrides, OVERRIDE])
+    _write_yaml(folder / ".hydra" / "overrides.yaml", [*overrides, "=".join(ASSEMBLED)])
     for split, a in arrays.items():
         _write_npz(folder / "predictions" / f"{split}.npz", a)
     atomic_write_json(folder / "metrics.json", record)
@@ -128,7 +135,7 @@ def write_ensemble(folder: Path, members: Sequence[Job]) -> dict[str, Any]:
 
 def ensembles(dirs: Sequence[Path], by: Sequence[str] | None, out: Path) -> dict[str, Path]:
     """Assemble every group's ensemble into `out/<n>`; all groups are checked before anything is written."""
-    jobs = [j for j in load_jobs(dirs) if j.overrides.get("ensemble") != "seeds"]  # not earlier ensembles
+    jobs = [j for j in load_jobs(dirs) if not j.assembled]  # not the ensembles of an earlier run
     assign_factors(jobs)
     grouped = member_groups(jobs, by)
     if not grouped:

@@ -23,6 +23,7 @@ from bayesdrive.records import UNHASHED_KEYS
 
 NOT_A_FACTOR = ("seed",)
 DEFAULT = "(default)"
+ASSEMBLED = ("ensemble", "seeds")  # the override of an ensemble assembled from a sweep's seeds (ensemble.py)
 
 
 @dataclass
@@ -39,6 +40,11 @@ class Job:
     @property
     def ok(self) -> bool:
         return self.status == "completed"
+
+    @property
+    def assembled(self) -> bool:
+        """An ensemble assembled after the sweep from its jobs' predictions, not a job the sweep ran."""
+        return self.overrides.get(ASSEMBLED[0]) == ASSEMBLED[1]
 
     def value(self, metric: str) -> float:
         """`test/rmse` -> record['test']['rmse'], `runtime_s` -> record['runtime_s']; NaN if absent."""
@@ -186,7 +192,7 @@ def sweep_progress(folders: Sequence[str | Path], jobs: Sequence[Job]) -> list[d
             sweep_dir = path.parent.resolve()
             progress = read_progress(sweep_dir)
             planned = (progress or {}).get("planned") or planned_jobs(config)  # type: ignore[arg-type]
-            members = [j for j in jobs if sweep_dir in j.path.parents]
+            members = [j for j in jobs if sweep_dir in j.path.parents and not j.assembled]
             finished = sum(j.status != "missing" for j in members)
             out.append(
                 {
