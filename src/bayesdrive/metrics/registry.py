@@ -80,5 +80,7 @@ COMPARE = _view(
     "val/rmse",
     *(f"convergence/{m}" for m in ("epochs_to_converge", "best_val_loss", "val_loss_auc")),
     "runtime_s",
+    "timing/fit_s",
+    "timing/test_frames_per_s",
 )
 HEATMAP = _view("test/rmse", "test/calibration_error", "convergence/epochs_to_converge")
