@@ -36,6 +36,14 @@ class StochasticDropout(nn.Module):
     def draw(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
         raise NotImplementedError
 
+    def draw_like(self, ref: torch.Tensor) -> torch.Tensor:
+        """The noise for activation `ref` from `rand_like`/`randn_like`, which exported graphs can hold
+        (ONNX RandomUniformLike) where a fresh tensor's `bernoulli_` has no form; same distribution."""
+        raise NotImplementedError
+
+    def _ref(self, ref: torch.Tensor) -> torch.Tensor:
+        return ref[:, :, :1, :1] if self.per_channel and ref.dim() == 4 else ref
+
     def noise_shape(self, x: torch.Tensor) -> torch.Size:
         if self.per_channel and x.dim() > 2:
             return torch.Size((*x.shape[:2], *([1] * (x.dim() - 2))))
@@ -94,6 +102,10 @@ class BernoulliDropout(StochasticDropout):
     def draw(self, shape: torch.Size, like: torch.Tensor, keep: float | None = None) -> torch.Tensor:
         return bernoulli_mask(shape, self.keep_prob if keep is None else keep, like)
 
+    def draw_like(self, ref: torch.Tensor) -> torch.Tensor:
+        ref = self._ref(ref)
+        return (torch.rand_like(ref) < self.keep_prob).to(ref.dtype) / self.keep_prob
+
 
 class SpatialBernoulliDropout(BernoulliDropout):
     """One Bernoulli draw per (sample, channel): whole feature maps are kept or dropped."""
@@ -108,6 +120,10 @@ class GaussianDropout(StochasticDropout):
         keep = self.keep_prob if keep is None else keep
         std = ((1.0 - keep) / keep) ** 0.5
         return torch.empty(shape, dtype=like.dtype, device=like.device).normal_(1.0, std)
+
+    def draw_like(self, ref: torch.Tensor) -> torch.Tensor:
+        std = ((1.0 - self.keep_prob) / self.keep_prob) ** 0.5
+        return torch.randn_like(self._ref(ref)) * std + 1.0
 
 
 class SpatialGaussianDropout(GaussianDropout):

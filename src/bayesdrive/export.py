@@ -1,12 +1,10 @@
 """A trained network's `Predictor` as one file for the car: frames in, (mean, variance) out, T passes inside.
 
-The exported graph runs conv1 once per frame and draws its dropout noise with `rand_like`/`randn_like`
-(ONNX RandomUniformLike/RandomNormalLike), because in-place `bernoulli_` on a fresh tensor, as the
-training modules draw it, has no ONNX form. The noise has the same distribution as the training
-modules' (Bernoulli keep mask scaled by 1/p, or N(1, (1-p)/p)), per element or per feature map. Where
-conv1's noise is per channel, conv2 is factored as in the eager sampler: one grouped convolution per
-frame gives the per-input-channel partials, and each pass's conv2 is their mask-weighted sum (a MatMul).
-The blocks are the ones the network declares (`mc_layers`); the moments and the variance map are the
+The graph is a trace of the sampler's own forward (`sampling.sampled_forward`: conv1 once per frame,
+conv2 factored where conv1's noise is per channel, the network's declared blocks), with one difference:
+each layer's noise is drawn shaped like its activation by the dropout module's `draw_like`
+(`rand_like`/`randn_like`, ONNX RandomUniformLike/RandomNormalLike), because a fresh tensor's
+`bernoulli_`, as the sampler draws it, has no ONNX form. The moments and the variance map are the
 predictor's own (`predictor.tensor_moments`, `recalibration.scaled_variance`).
 """
 
@@ -17,28 +15,18 @@ import os
 from pathlib import Path
 
 import torch
-import torch.nn.functional as F
 from omegaconf import DictConfig
 from torch import nn
 
 from bayesdrive.checkpoints import load_predictor
 from bayesdrive.config import ConfigError
-from bayesdrive.dropout import GaussianDropout, StochasticDropout
 from bayesdrive.metrics.recalibration import scaled_variance
 from bayesdrive.predictor import Predictor, tensor_moments
 from bayesdrive.records import atomic_path
-from bayesdrive.sampling import declared_layers, factored_applies, partials_weight
+from bayesdrive.sampling import declared_layers, factored_applies, prepared_weights, sampled_forward
 
 FORMATS = ("onnx", "torchscript")
 SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}
-# noise kinds (literals below, as TorchScript reads no module globals): 0 none, 1 Bernoulli, 2 Gaussian
-
-
-def _noise_code(noise: StochasticDropout | None) -> tuple[int, bool, float]:
-    if noise is None:
-        return 0, False, 1.0
-    kind = 2 if isinstance(noise, GaussianDropout) else 1
-    return kind, bool(noise.per_channel), float(noise.keep_prob)
 
 
 class MCPredictor(nn.Module):
@@ -57,90 +45,31 @@ class MCPredictor(nn.Module):
         var_scale: float = 1.0,
     ) -> None:
         super().__init__()
-        layers = declared_layers(net)
-        if layers is None:
+        if declared_layers(net) is None:
             name = type(net).__name__
             raise ValueError(f"export needs a network that declares its blocks (mc_layers), got {name}")
         if samples < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")
-        convs = [layer for layer in layers if isinstance(layer.op, nn.Conv2d)]
-        fcs = layers[len(convs) :]
         self.input_shape = tuple(int(v) for v in getattr(net, "input_shape", ()))
         if len(self.input_shape) != 3:
             raise ValueError("export needs the network's input_shape (C, H, W)")
-        self.convs = nn.ModuleList([copy.deepcopy(layer.op) for layer in convs])
-        self.fcs = nn.ModuleList([copy.deepcopy(layer.op) for layer in fcs])
-        codes = [_noise_code(layer.noise) for layer in convs + fcs]
-        self.kinds = [c[0] for c in codes]
-        self.per_channel = [c[1] for c in codes]
-        self.keep = [c[2] for c in codes]
-        self.relu = [True] * (len(codes) - 1) + [False]
+        self.net = copy.deepcopy(net).float().eval()
+        self.layers = declared_layers(self.net)
+        self.factored = factored_applies([la for la in self.layers if isinstance(la.op, nn.Conv2d)])
         self.samples = int(samples)
-        self.factored = factored_applies(convs)
-        conv2 = convs[1].op if len(convs) > 1 else convs[0].op  # a one-conv net never factors
-        self.register_buffer("partials_weight", partials_weight(conv2.weight.detach()).clone())
-        self.register_buffer("conv2_bias", _bias(conv2))
-        self.conv2_geometry = (list(conv2.stride), list(conv2.padding), list(conv2.dilation))
         self.label_scale = float(label_scale)
         self.tau_inv, self.var_scale = float(tau_inv), float(var_scale)
         self.eval()
 
-    def _multiplier(self, ref: torch.Tensor, i: int) -> torch.Tensor:
-        """Layer i's noise, shaped like `ref` (ones where the layer has none)."""
-        kind, keep = self.kinds[i], self.keep[i]
-        if kind == 0:
-            return torch.ones_like(ref)
-        if kind == 1:
-            return (torch.rand_like(ref) < keep).to(ref.dtype) / keep
-        return torch.randn_like(ref) * ((1.0 - keep) / keep) ** 0.5 + 1.0
-
-    def _noise(self, a: torch.Tensor, i: int) -> torch.Tensor:
-        if self.kinds[i] == 0:
-            return a
-        return a * self._multiplier(a[:, :, :1, :1] if self.per_channel[i] else a, i)
-
-    def _copies(self, a: torch.Tensor) -> torch.Tensor:
-        """T copies of each frame, frame-major."""
-        c, h, w = a.shape[1], a.shape[2], a.shape[3]
-        return a.unsqueeze(1).expand(-1, self.samples, -1, -1, -1).reshape(-1, c, h, w)
-
-    def _factored_conv2(self, h: torch.Tensor) -> torch.Tensor:
-        """conv2 of every pass's masked conv1 output, before its ReLU, from per-channel partials of h."""
-        frames, channels = h.shape[0], h.shape[1]
-        stride, padding, dilation = self.conv2_geometry
-        partials = F.conv2d(h, self.partials_weight, None, stride, padding, dilation, channels)
-        out_h, out_w = partials.shape[2], partials.shape[3]
-        masks = self._multiplier(self._copies(h[:, :, :1, :1]), 0).reshape(frames, self.samples, channels)
-        z = torch.matmul(masks, partials.reshape(frames, channels, -1))
-        return z.reshape(frames * self.samples, -1, out_h, out_w) + self.conv2_bias.view(1, -1, 1, 1)
+    def _mask(self, i: int, z: torch.Tensor) -> torch.Tensor | None:
+        noise = self.layers[i].noise
+        return None if noise is None else noise.draw_like(z)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        i = 0
-        a = x
-        for conv in self.convs:
-            if i == 0:  # conv1 is deterministic: once per frame
-                a = torch.relu(conv(a))
-                a = self._factored_conv2(a) if self.factored else self._noise(self._copies(a), 0)
-            elif i == 1 and self.factored:  # conv2 already ran
-                a = self._noise(torch.relu(a), 1)
-            else:
-                a = self._noise(torch.relu(conv(a)), i)
-            i += 1
-        a = a.flatten(1)
-        for fc in self.fcs:
-            a = fc(a)
-            if self.relu[i]:
-                a = torch.relu(a)
-            a = self._noise(a, i)
-            i += 1
-        mean, var = tensor_moments(a.reshape(-1, self.samples).t() * self.label_scale)
+        weights = prepared_weights(self.net, self.layers, torch.float32)
+        out = sampled_forward(self.layers, weights, x, self._mask, self.samples, self.factored, False)
+        mean, var = tensor_moments(out.reshape(-1, self.samples).t() * self.label_scale)
         return mean, scaled_variance(var, self.var_scale, self.tau_inv)
-
-
-def _bias(conv: nn.Conv2d) -> torch.Tensor:
-    if conv.bias is None:
-        return torch.zeros(conv.out_channels)
-    return conv.bias.detach().clone()
 
 
 def export_model(predictor: Predictor, samples: int | None = None) -> MCPredictor:
@@ -168,8 +97,8 @@ def export(model: MCPredictor, path: str | os.PathLike, fmt: str, opset: int = 1
                 output_names=["mean", "var"],
                 dynamic_axes={"frames": {0: "batch"}, "mean": {0: "batch"}, "var": {0: "batch"}},
             )
-        else:
-            torch.jit.save(torch.jit.script(model), str(tmp))
+        else:  # traced, not scripted: the sampler's forward is plain Python over the declared blocks
+            torch.jit.save(torch.jit.trace(model, (example,), check_trace=False), str(tmp))
     return path
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -177,7 +178,7 @@ def _activate(z: torch.Tensor, relu: bool, mask: torch.Tensor | None) -> torch.T
     if mask is None:
         return z
     rows, channels = z.shape[:2]
-    if z.dim() == 4 and mask.shape[2:] == (1, 1) and z.is_contiguous(memory_format=torch.channels_last):
+    if z.dim() == 4 and z.is_contiguous(memory_format=torch.channels_last) and mask.shape[2:] == (1, 1):
         # a per-channel mask over an NHWC map: as a (rows, pixels, C) product it is vectorised along C
         # (the 4-D broadcast was 1.6x slower in bf16 on this CPU)
         z.permute(0, 2, 3, 1).view(rows, -1, channels).mul_(mask.view(rows, 1, channels))
@@ -202,8 +203,9 @@ def _factored_conv2(
     """conv2(m * h) + b for each row of masks m (frames * copies, Cin), from per-input-channel partials of h.
 
     The partials are one grouped convolution (group c: input channel c through all of conv2's filters),
-    copied into a (Cin + 1) stack whose last slice is the bias; a ones column on m then adds the bias
-    inside the mixing GEMM's own accumulation instead of in a pass over its large output.
+    stacked with a last (Cin + 1)-th slice holding the bias; a ones column on m then adds the bias inside
+    the mixing GEMM's own accumulation instead of in a pass over its large output. The bias slice is
+    broadcast from the partials' own shape, so a traced graph (export) keeps the batch dynamic.
     """
     frames, cin = h.shape[:2]
     copies, cout = m.shape[0] // frames, op.out_channels
@@ -211,14 +213,14 @@ def _factored_conv2(
     out_h, out_w = partials.shape[2:]
     pixels = out_h * out_w
     if channels_last:  # stack (F, Cin + 1, L, O): each pass's sum comes out NHWC
-        stack = h.new_empty(frames, cin + 1, pixels, cout)
-        nhwc = partials.permute(0, 2, 3, 1).reshape(frames, pixels, cin, cout)
-        stack[:, :cin].copy_(nhwc.transpose(1, 2))
-        stack[:, cin] = 0.0 if bias is None else bias.view(1, 1, cout)
+        parts = partials.permute(0, 2, 3, 1).reshape(frames, pixels, cin, cout).transpose(1, 2)
+        shape = (1, 1, 1, cout)
     else:  # stack (F, Cin + 1, O, L): NCHW
-        stack = h.new_empty(frames, cin + 1, cout, pixels)
-        stack[:, :cin].copy_(partials.reshape(frames, cin, cout, pixels))
-        stack[:, cin] = 0.0 if bias is None else bias.view(1, cout, 1)
+        parts = partials.reshape(frames, cin, cout, pixels)
+        shape = (1, 1, cout, 1)
+    slot = parts[:, :1]
+    b = torch.zeros_like(slot) if bias is None else bias.view(shape).expand_as(slot)
+    stack = torch.cat([parts, b], dim=1)
     m = torch.cat([m, m.new_ones(m.shape[0], 1)], dim=1).view(frames, copies, cin + 1)
     z = torch.matmul(m, stack.view(frames, cin + 1, -1))  # (F, copies, L * O)
     if channels_last:
@@ -226,19 +228,25 @@ def _factored_conv2(
     return z.view(frames * copies, cout, out_h, out_w)
 
 
+MaskSource = Callable[[int, torch.Tensor], "torch.Tensor | None"]
+
+
 def sampled_forward(
     layers: list[Layer],
     weights: Weights,
     x: torch.Tensor,
-    masks: list,
+    masks: list | MaskSource,
     copies: int,
     factored: bool,
     channels_last: bool,
 ) -> torch.Tensor:
     """(frames * copies,) outputs, frame-major, of `copies` passes of each frame of `x` with these masks.
 
-    `x`, `weights` and `masks` are in the compute dtype; conv layers first, then linear layers.
+    `x`, `weights` and `masks` are in the compute dtype; conv layers first, then linear layers. `masks` is
+    one per layer (None: no noise), or a source `mask(i, z)` asked for layer i's noise on activation z
+    (the exported graph draws its noise that way, shaped like the activation).
     """
+    mask = masks if callable(masks) else lambda i, z: masks[i]
     if channels_last:
         x = x.contiguous(memory_format=torch.channels_last)
     convs = [i for i, layer in enumerate(layers) if isinstance(layer.op, nn.Conv2d)]
@@ -248,13 +256,14 @@ def sampled_forward(
     ).relu_()  # deterministic: once per frame
     start = 1
     if factored:
-        m = masks[0]
+        m = mask(0, a[:, :, :1, :1].repeat_interleave(copies, dim=0))
         if m is None:
             m = torch.ones(a.shape[0] * copies, a.shape[1], dtype=a.dtype, device=a.device)
         z = _factored_conv2(layers[1].op, *weights[1], a, m.reshape(m.shape[0], -1), channels_last)
-        a, start = _activate(z, True, masks[1]), 2
+        a, start = _activate(z, True, mask(1, z)), 2
     else:
-        a = _activate(a.repeat_interleave(copies, dim=0), False, masks[0])
+        a = a.repeat_interleave(copies, dim=0)
+        a = _activate(a, False, mask(0, a))
     for i in range(start, len(layers)):
         layer, (w, b) = layers[i], weights[i]
         op = layer.op
@@ -263,7 +272,7 @@ def sampled_forward(
         else:
             a = a if a.dim() == 2 else a.reshape(a.shape[0], -1)
             z = a @ w if b is None else torch.addmm(b, a, w)
-        a = _activate(z, layer.relu, masks[i])
+        a = _activate(z, layer.relu, mask(i, z))
     return a.reshape(-1).float()
 
 

@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from bayesdrive.checkpoints import store_recalibration
 from bayesdrive.config import validate
+from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.report import data_sections
 from bayesdrive.distributed import is_rank_zero
 from bayesdrive.metrics import convergence_summary
@@ -112,7 +113,7 @@ def _failure_record(cfg: DictConfig, err: BaseException, started: float) -> dict
 def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
     pl.seed_everything(cfg.seed, workers=True)
 
-    datamodule = hydra.utils.instantiate(cfg.data)
+    datamodule = build_datamodule(cfg.data)
     model: SteeringModule = hydra.utils.instantiate(cfg.model)
     model.set_label_statistics(*datamodule.train_label_stats())
     model.run_config = OmegaConf.to_container(cfg, resolve=True)  # type: ignore[assignment]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from logfixtures import shared_sample, write_ch2_evaluation, write_sim_log
 
-from bayesdrive.data import DataError
+from bayesdrive.data import DataError, build_datamodule
 from bayesdrive.training import train
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -115,3 +115,12 @@ def test_real_udacity_ch2_sample_trains(make_config, tmp_path) -> None:
     cfg = make_config("data=udacity_ch2", f"data.root={root}", *SHORT, output_dir=tmp_path, tiny=False)
     record = train(cfg)
     assert record["status"] == "completed" and record["val"]["n"] + record["test"]["n"] == 12
+
+
+def test_source_keys_reach_the_reader_not_the_datamodule(make_config, tmp_path) -> None:
+    root = write_sim_log(tmp_path / "log", n=12)
+    cfg = make_config("data=udacity_sim", f"data.root={root}", "data.on_bad_frame=skip", tiny=False)
+    datamodule = build_datamodule(cfg.data)
+    assert datamodule.source.reader.root == str(root)
+    assert datamodule.source.on_bad_frame == "skip"
+    assert not hasattr(datamodule, "root") and not hasattr(datamodule, "on_bad_frame")

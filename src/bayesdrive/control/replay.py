@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig
 
@@ -24,6 +23,7 @@ from bayesdrive.control.perception import Perception
 from bayesdrive.control.plots import replay_plot
 from bayesdrive.control.recorded import frame_dt, kappa_rows, track_drives
 from bayesdrive.data.conditions import condition_names
+from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.frames import FrameSet
 from bayesdrive.records import atomic_write_json, job_record
 from bayesdrive.seeding import derived_seed
@@ -52,7 +52,7 @@ def replay_job(
     """Every kappa of `replay.kappas` on the recorded drives of `data`, with `rule`'s share mode and unit."""
     out = Path(cfg.paths.output_dir)
     unit = rule.var_unit
-    datamodule = hydra.utils.instantiate(cfg.data)
+    datamodule = build_datamodule(cfg.data)
     datamodule.setup()
     frames: FrameSet = datamodule.frames
     if frames.images.shape[1:3] != size:

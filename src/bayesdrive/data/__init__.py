@@ -1,4 +1,4 @@
-from bayesdrive.data.datamodule import DrivingDataModule, FrameDataset
+from bayesdrive.data.datamodule import DrivingDataModule, FrameDataset, build_datamodule
 from bayesdrive.data.frames import DataError, FrameSet
 from bayesdrive.data.logsource import LogSource
 from bayesdrive.data.synthetic import SyntheticSource
@@ -12,4 +12,5 @@ __all__ = [
     "LogSource",
     "SyntheticSource",
     "Vehicle",
+    "build_datamodule",
 ]

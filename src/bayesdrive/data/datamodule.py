@@ -8,9 +8,11 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Protocol
 
+import hydra
 import lightning.pytorch as pl
 import numpy as np
 import torch
+from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader, Dataset, Sampler
 
 from bayesdrive.data.augment import Augment
@@ -25,6 +27,9 @@ from bayesdrive.data.preprocess import to_color
 from bayesdrive.seeding import derived_seed
 
 log = logging.getLogger(__name__)
+# Keys of a data config that only its source reads, through interpolation (`${data.root}`), so that the
+# command line says `data.root=...` rather than `data.source.reader.root=...`.
+SOURCE_KEYS = ("root", "on_bad_frame")
 
 
 class FrameSource(Protocol):
@@ -99,9 +104,8 @@ class DrivingDataModule(pl.LightningDataModule):
     `augment` (train only) and `rebalance` (inverse-density sampling over curvature bins) are off by
     default. `holdout` ({tag: [values]}) moves frames of those conditions out of train and val into
     test, for the out-of-distribution check. `label_smoothing_s` > 0 trains on the moving average of
-    the labels over that many seconds (validation and test stay raw). `root` and `on_bad_frame` are
-    read by log sources through interpolation (`${data.root}`), so they can be set as `data.root=...`
-    on the command line.
+    the labels over that many seconds (validation and test stay raw). Build it from a data config with
+    `build_datamodule`.
     """
 
     def __init__(
@@ -118,8 +122,6 @@ class DrivingDataModule(pl.LightningDataModule):
         rebalance: bool = False,
         holdout: Mapping[str, Sequence[str]] | None = None,
         label_smoothing_s: float = 0.0,
-        root: str | None = None,
-        on_bad_frame: str = "error",
     ) -> None:
         super().__init__()
         self.source, self.cache_dir = source, cache_dir
@@ -131,7 +133,6 @@ class DrivingDataModule(pl.LightningDataModule):
         if label_smoothing_s < 0:
             raise DataError(f"data.label_smoothing_s must be >= 0, got {label_smoothing_s}")
         self.label_smoothing_s = float(label_smoothing_s)
-        self.root, self.on_bad_frame = root, on_bad_frame
         self.frames: FrameSet | None = None
         self.heldout: np.ndarray | None = None  # per frame: of a held-out condition
         to_color(np.zeros((1, 1, 3), np.uint8), color)  # rejects an unknown colour space now
@@ -255,3 +256,11 @@ class DrivingDataModule(pl.LightningDataModule):
         if self.frames.skipped:
             (folder / "skipped.json").write_text(json.dumps(self.frames.skipped, indent=1))
         return summary
+
+
+def build_datamodule(data: DictConfig | Mapping) -> DrivingDataModule:
+    """The module a data config describes, its source-only keys (`SOURCE_KEYS`) resolved into the source."""
+    node = OmegaConf.to_container(data, resolve=True) if isinstance(data, DictConfig) else dict(data)
+    for key in SOURCE_KEYS:
+        node.pop(key, None)  # type: ignore[union-attr]
+    return hydra.utils.instantiate(OmegaConf.create(node))

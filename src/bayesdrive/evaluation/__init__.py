@@ -14,13 +14,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from bayesdrive.checkpoints import find_checkpoints, job_dir_of, load_module
 from bayesdrive.config import SamplerConfig, validate_evaluate
 from bayesdrive.control.humans import build_human
+from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.evaluation.curves import human_commands, kappa_curve, novelty, prefix_metrics, t_grid
 from bayesdrive.evaluation.draws import Draw, cached_draw, check_frames_feed, checkpoint_data, other_logs_data
 from bayesdrive.evaluation.outputs import write_outputs
@@ -36,7 +36,7 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     own = checkpoint_data(module, cfg)
     data = own if cfg.get("data") is None else other_logs_data(module, cfg)
     if data is not own:
-        check_frames_feed(hydra.utils.instantiate(OmegaConf.create(data)), ckpt, data)
+        check_frames_feed(build_datamodule(data), ckpt, data)
     draw = cached_draw(predictor, ckpt, cfg, data, str(cfg.split))
     grid = t_grid(cfg.mc.t_grid, int(cfg.mc.samples))
     run = module.run_config or {}

@@ -14,13 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import hydra
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from bayesdrive.config import ConfigError
 from bayesdrive.data.cache import growing_array
+from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.logsource import LogSource, decode
 from bayesdrive.data.preprocess import BadFrame
 from bayesdrive.models import SteeringModule
@@ -130,7 +130,7 @@ def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray
 
 def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[str, Any], split: str) -> Draw:
     """At least `mc.samples` samples of the checkpoint on `split` of `data`, from the cache if it has them."""
-    datamodule = hydra.utils.instantiate(OmegaConf.create(data))
+    datamodule = build_datamodule(data)
     loader, frames = split_frames(datamodule, split)
     # a deterministic net needs one pass
     block, wanted = (int(cfg.mc.block), int(cfg.mc.samples)) if predictor.stochastic else (1, 1)
