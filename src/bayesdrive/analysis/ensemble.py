@@ -33,6 +33,7 @@ from bayesdrive.analysis.jobs import (
 from bayesdrive.config import ConfigError
 from bayesdrive.metrics import split_curves
 from bayesdrive.metrics.recalibration import Recalibration
+from bayesdrive.predictor import moments
 from bayesdrive.records import atomic_write, atomic_write_json
 
 SPLITS = ("val", "test")
@@ -44,10 +45,9 @@ def pooled(members: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     for m in members[1:]:
         if not (np.array_equal(m["index"], index) and np.array_equal(m["target"], target)):
             raise ConfigError("ensemble members predicted different frames (index or target differ)")
-    means = np.stack([m["mean"] for m in members])
+    mean, spread = moments(np.stack([m["mean"] for m in members]))
     variances = np.stack([m["var"] for m in members])
-    mean = means.mean(0)
-    return {"index": index, "target": target, "mean": mean, "var": means.var(0) + variances.mean(0)}
+    return {"index": index, "target": target, "mean": mean, "var": spread + variances.mean(0)}
 
 
 def split_record(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
