@@ -8,7 +8,7 @@ from omegaconf import OmegaConf
 from torch import nn
 
 from bayesdrive.config import ConfigError, validate
-from bayesdrive.dropout import KINDS
+from bayesdrive.dropout import KINDS, mc_dropout, stochastic_layers
 from bayesdrive.models import SteeringNet
 from bayesdrive.sampling import mc_samples, resolve_method
 
@@ -113,6 +113,28 @@ def test_auto_falls_back_to_the_generic_path_and_says_so_once(caplog) -> None:
             assert mc_samples(net, frames(1), 2).shape == (2, 1)
     said = [r for r in caplog.records if "declares no blocks" in r.getMessage()]
     assert len(said) == 1 and "Undeclared" in said[0].getMessage()
+
+
+def generic_reference(net: nn.Module, x: torch.Tensor, copies: int) -> torch.Tensor:
+    """The generic path written out: the frames repeated through the module itself under bf16 autocast."""
+    with torch.no_grad(), mc_dropout(net), torch.autocast("cpu", dtype=torch.bfloat16):
+        out = net(x.repeat_interleave(copies, dim=0).contiguous(memory_format=torch.channels_last))
+    return out.float().view(x.shape[0], copies).t()
+
+
+def test_generic_path_runs_a_cast_copy_with_the_same_outputs_and_follows_the_net() -> None:
+    """The bf16 channels_last copy gives the module's own outputs to the bit, and sees weight updates,
+    train/eval mode and a dropout's keep probability changed after it was made."""
+    net, x = Undeclared(make_net()), frames(2)
+    fast = lambda: mc_samples(net, x, 4, precision="bf16", channels_last=True)  # noqa: E731
+    assert torch.equal(seeded(fast), seeded(lambda: generic_reference(net, x, 4)))
+    stochastic_layers(net)[0].keep_prob = 0.3  # settings, no tensor changed
+    net.train()
+    assert torch.equal(seeded(fast), seeded(lambda: generic_reference(net, x, 4)))
+    with torch.no_grad():
+        net[0].head[-1].bias.add_(1.0)
+    assert torch.equal(seeded(fast), seeded(lambda: generic_reference(net, x, 4)))
+    assert not any(p.dtype == torch.bfloat16 for p in net.parameters())  # the net itself is untouched
 
 
 @pytest.mark.parametrize(

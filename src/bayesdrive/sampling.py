@@ -20,6 +20,7 @@ An explicit `batched` or `factored` that cannot run is an error, never a silent 
 from __future__ import annotations
 
 import contextlib
+import copy
 import logging
 import weakref
 from collections.abc import Callable
@@ -140,6 +141,39 @@ def prepared_weights(net: nn.Module, layers: list[Layer], dtype: torch.dtype) ->
         ]
         hit = cache[dtype] = (stamp, cast)
     return hit[1]
+
+
+def prepared_net(net: nn.Module, dtype: torch.dtype | None, channels_last: bool) -> nn.Module:
+    """`net` with its parameters in `dtype` and convolution weights channels_last, for the generic path;
+    rebuilt only when a parameter or buffer changed (its version moved).
+
+    Under autocast the outputs equal the original's bit for bit (autocast casts every conv/matmul operand
+    to `dtype` anyway), but the weights are cast once, not on every call: at batch 1 the per-call casts
+    were half the time of a 5-member ensemble's forward (the FC weights are ~50 MB in float32).
+    """
+    if dtype is None and not channels_last:
+        return net
+    tensors = [*net.parameters(), *net.buffers()]
+    stamp = tuple((t._version, t.data_ptr()) for t in tensors)
+    cache = _PREPARED.setdefault(net, {})
+    key = ("net", dtype, channels_last)
+    hit = cache.get(key)
+    if hit is None or hit[0] != stamp:
+        twin = copy.deepcopy(net).requires_grad_(False)
+        if dtype is not None:
+            twin = twin.to(dtype)
+        if channels_last:
+            twin = twin.to(memory_format=torch.channels_last)
+        hit = cache[key] = (stamp, twin)
+    twin = hit[1]
+    for mine, theirs in zip(net.modules(), twin.modules(), strict=True):  # mode, keep_prob, warm-up
+        theirs.__dict__.update(_settings(mine))
+    return twin
+
+
+def _settings(module: nn.Module) -> dict[str, object]:
+    """A module's plain settings (train mode, a dropout's keep probability and warm-up), not its state."""
+    return {k: v for k, v in vars(module).items() if isinstance(v, bool | int | float | str)}
 
 
 # ---- masks ------------------------------------------------------------------------------------------
@@ -315,6 +349,7 @@ def _generic_chunk(
     """Any network: repeat the frames and let its own dropout modules draw the noise."""
     if channels_last and x.dim() == 4:
         x = x.contiguous(memory_format=torch.channels_last)
+    net = prepared_net(net, dtype, channels_last and x.dim() == 4)
     autocast = torch.autocast(x.device.type, dtype=dtype) if dtype else contextlib.nullcontext()
     with mc_dropout(net), autocast:
         return _per_row(net(x.repeat_interleave(copies, dim=0)).float())
