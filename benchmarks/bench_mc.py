@@ -250,7 +250,7 @@ def cell(
             fns[v.name] = lambda: naive_samples(net, x, samples)
         elif v.production:
             predictor = Predictor(net, mc=SamplerConfig(samples=samples, chunk=args.chunk))
-            fns[v.name] = lambda predictor=predictor: predictor.samples(x)
+            fns[v.name] = lambda predictor=predictor: predictor.raw(x)
         else:
             kw = dict(
                 chunk=args.chunk,

@@ -64,6 +64,21 @@ def test_without_dropout_the_export_is_the_network(checkpoint, tmp_path: Path, f
     torch.testing.assert_close(var, torch.full((3,), 1e-5), rtol=1e-3, atol=1e-9)
 
 
+@pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
+@pytest.mark.parametrize("method", ["gaussian_head", "evidential", "mixture"])
+def test_a_heads_export_is_its_predictive(checkpoint, tmp_path: Path, fmt: str, method: str) -> None:
+    """Without dropout every pass is the same: the file's mean and variance are the head's own."""
+    predictor = load_predictor(checkpoint("dropout=none", f"method={method}"))
+    predictor.mc.precision = "fp32"
+    run = runner(export(export_model(predictor, samples=3), tmp_path / f"m.{fmt}", fmt), fmt)
+    x = torch.randn(4, 3, 53, 64, generator=torch.Generator().manual_seed(2))
+    mean, var = run(x)
+    want_mean, want_var = predictor.predict(x, samples=1)
+    torch.testing.assert_close(mean.double(), torch.from_numpy(want_mean), rtol=1e-4, atol=1e-7)
+    torch.testing.assert_close(var.double(), torch.from_numpy(want_var), rtol=1e-4, atol=1e-10)
+    assert (var > 1e-5).all()  # the head's aleatoric variance, above the fitted tau alone
+
+
 SLOW = pytest.mark.slow
 
 

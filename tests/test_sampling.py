@@ -72,7 +72,7 @@ def test_the_predictor_scales_to_1_per_m_and_adds_the_fitted_tau() -> None:
     net, x = _net(), torch.randn(2, 3, 66, 100)
     predictor = Predictor(net, torch.tensor(0.5), Recalibration("tau", tau_inv=0.25))
     torch.manual_seed(3)
-    samples = predictor.samples(x, 8)
+    samples = predictor.outputs(x, 8) * 0.5
     torch.manual_seed(3)
     mean, var = predictor.predict(x, 8)
     assert samples.shape == (8, 2)

@@ -5,7 +5,8 @@ conv2 factored where conv1's noise is per channel, the network's declared blocks
 each layer's noise is drawn shaped like its activation by the dropout module's `draw_like`
 (`rand_like`/`randn_like`, ONNX RandomUniformLike/RandomNormalLike), because a fresh tensor's
 `bernoulli_`, as the sampler draws it, has no ONNX form. The moments and the variance map are the
-predictor's own (`predictor.tensor_moments`, `recalibration.scaled_variance`).
+predictor's own: the method's predictive of the T passes (MC dropout's moments, a head's mixture of
+its passes' distributions) and `recalibration.scaled_variance`.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ from torch import nn
 
 from bayesdrive.checkpoints import load_predictor
 from bayesdrive.config import ConfigError
+from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics.recalibration import scaled_variance
-from bayesdrive.predictor import Predictor, tensor_moments
+from bayesdrive.predictor import Predictor
 from bayesdrive.records import atomic_path
 from bayesdrive.sampling import declared_layers, factored_applies, prepared_weights, sampled_forward
 
@@ -32,8 +34,8 @@ SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}
 class MCPredictor(nn.Module):
     """(B, C, H, W) frames normalised to [-1, 1] -> (mean, var), each (B,), in 1/m.
 
-    `var` is the population variance of the T passes under the run's recalibration (`var_scale` x var +
-    `tau_inv`), as `Predictor.predict` reports it.
+    `var` is the method's predictive variance of the T passes (MC dropout: their population variance)
+    under the run's recalibration (`var_scale` x var + `tau_inv`), as `Predictor.predict` reports it.
     """
 
     def __init__(
@@ -43,6 +45,7 @@ class MCPredictor(nn.Module):
         label_scale: float = 1.0,
         tau_inv: float = 0.0,
         var_scale: float = 1.0,
+        method: Method | None = None,
     ) -> None:
         super().__init__()
         if declared_layers(net) is None:
@@ -59,6 +62,7 @@ class MCPredictor(nn.Module):
         self.samples = int(samples)
         self.label_scale = float(label_scale)
         self.tau_inv, self.var_scale = float(tau_inv), float(var_scale)
+        self.method = method or MCDropout()
         self.eval()
 
     def _mask(self, i: int, z: torch.Tensor) -> torch.Tensor | None:
@@ -68,18 +72,20 @@ class MCPredictor(nn.Module):
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         weights = prepared_weights(self.net, self.layers, torch.float32)
         out = sampled_forward(self.layers, weights, x, self._mask, self.samples, self.factored, False)
-        mean, var = tensor_moments(out.reshape(-1, self.samples).t() * self.label_scale)
-        return mean, scaled_variance(var, self.var_scale, self.tau_inv)
+        values = () if self.method.outputs == 1 else (self.method.outputs,)
+        passes = out.reshape(-1, self.samples, *values).transpose(0, 1)  # (T, B[, values])
+        p = self.method.predictive(passes, self.label_scale)
+        return p.mean, scaled_variance(p.var, self.var_scale, self.tau_inv)
 
 
 def export_model(predictor: Predictor, samples: int | None = None) -> MCPredictor:
     """The graph of a trained network's predictive: its blocks, label scale and fitted variance map."""
-    if not predictor.method.exportable:
-        name = predictor.method.name
-        raise ConfigError(f"export traces method=mc_dropout networks only, got method={name}")
+    method = predictor.method
+    if not method.exportable:
+        raise ConfigError(f"method={method.name} has no exportable forward (its network declares no blocks)")
     recal = predictor.recalibration
     t = int(samples if samples is not None else predictor.mc.samples)
-    return MCPredictor(predictor.net, t, float(predictor.label_scale), recal.tau_inv, recal.var_scale)
+    return MCPredictor(predictor.net, t, float(predictor.label_scale), recal.tau_inv, recal.var_scale, method)
 
 
 def export(model: MCPredictor, path: str | os.PathLike, fmt: str, opset: int = 17) -> Path:

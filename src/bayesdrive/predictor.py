@@ -72,13 +72,13 @@ class Predictor:
             compile=mc.compile,
         )
 
-    def samples(self, x: torch.Tensor, samples: int | None = None) -> torch.Tensor:
-        """(T, B) stochastic curvatures in 1/m, float32, for methods with per-pass samples."""
-        return self.method.samples(self.outputs(x, samples), self.label_scale)
-
     def predictive(self, x: torch.Tensor, samples: int | None = None) -> Predictive:
         """Mean, raw (unrecalibrated) variance and the method's parts per frame."""
-        return self.method.predictive(self.outputs(x, samples), self.label_scale)
+        return self.of_outputs(self.outputs(x, samples))
+
+    def of_outputs(self, outputs: torch.Tensor) -> Predictive:
+        """The predictive of passes already drawn (T, B, ...), e.g. a prefix of evaluate.py's cached draw."""
+        return self.method.predictive(outputs, self.label_scale)
 
     def raw(self, x: torch.Tensor, samples: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Predictive mean and raw (unrecalibrated) variance per frame."""

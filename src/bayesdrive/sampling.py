@@ -369,6 +369,7 @@ def mc_samples(
     """T stochastic outputs per frame, (T, B) (or (T, B, outputs...) for a head), float32; dropout active,
     the net otherwise as it is.
 
+    The sampler's `precision` holds inside a caller's autocast too (training's validation runs in one).
     A chunk holds `max(1, chunk // T)` frames with all their T passes (T > chunk splits the passes).
     Same seed, chunk and method give the same masks whatever the precision or memory format.
     `compile` runs the layered forward through torch.compile (compiled once per input shape).
@@ -383,17 +384,25 @@ def mc_samples(
     frames_per_chunk = max(1, chunk // samples)
     copies_per_chunk = min(samples, chunk)
     outputs = []
-    for f0 in range(0, x.shape[0], frames_per_chunk):
-        xs = x[f0 : f0 + frames_per_chunk]
-        parts = []
-        for t0 in range(0, samples, copies_per_chunk):
-            copies = min(copies_per_chunk, samples - t0)
-            if layers is None:
-                out = _generic_chunk(net, xs, copies, dtype, channels_last)
-            else:
-                out = _layered_chunk(
-                    net, layers, xs, copies, run == "factored", dtype or torch.float32, channels_last, compile
-                )
-            parts.append(out.view(xs.shape[0], copies, *out.shape[1:]))
-        outputs.append(torch.cat(parts, dim=1))
+    with torch.autocast(x.device.type, enabled=False):  # `precision` rules, not a caller's autocast
+        for f0 in range(0, x.shape[0], frames_per_chunk):
+            xs = x[f0 : f0 + frames_per_chunk]
+            parts = []
+            for t0 in range(0, samples, copies_per_chunk):
+                copies = min(copies_per_chunk, samples - t0)
+                if layers is None:
+                    out = _generic_chunk(net, xs, copies, dtype, channels_last)
+                else:
+                    out = _layered_chunk(
+                        net,
+                        layers,
+                        xs,
+                        copies,
+                        run == "factored",
+                        dtype or torch.float32,
+                        channels_last,
+                        compile,
+                    )
+                parts.append(out.view(xs.shape[0], copies, *out.shape[1:]))
+            outputs.append(torch.cat(parts, dim=1))
     return torch.cat(outputs, dim=0).transpose(0, 1).contiguous()

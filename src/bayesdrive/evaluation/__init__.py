@@ -52,10 +52,10 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "dropout": run.get("dropout", {}).get("kind"),
         "run_seed": run.get("seed"),
         "data": None if data is own else {"source": data["source"].get("name"), "root": data.get("root")},
-        "samples_drawn": int(draw.samples.shape[0]),
+        "samples_drawn": draw.passes,
         "tau_inv": predictor.recalibration.tau_inv,
         "rmse_zero": float(np.sqrt(np.mean(draw.target**2))),
-        "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, predictor.recalibration)},
+        "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, predictor)},
         "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, predictor),
         "ood": None if data is own else novelty(draw, own_test(), predictor),
     }

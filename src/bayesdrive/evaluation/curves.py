@@ -12,8 +12,7 @@ from bayesdrive.control.recorded import kappa_rows, rmse, track_drives
 from bayesdrive.evaluation.draws import Draw
 from bayesdrive.metrics import split_metrics
 from bayesdrive.metrics.conditions import ood_summary
-from bayesdrive.metrics.recalibration import Recalibration
-from bayesdrive.predictor import Predictor, moments
+from bayesdrive.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
 
@@ -22,12 +21,12 @@ def t_grid(grid: Iterable[int], samples: int) -> list[int]:
     return sorted({int(t) for t in grid if int(t) <= samples} | {samples})
 
 
-def prefix_metrics(draw: Draw, grid: Sequence[int], recal: Recalibration) -> dict[str, list[float | None]]:
-    """Metric name -> values over `grid`, from the first t samples (population variance, recalibrated)."""
+def prefix_metrics(draw: Draw, grid: Sequence[int], predictor: Predictor) -> dict[str, list[float | None]]:
+    """Metric name -> values over `grid`, from the first t passes (the method's predictive, recalibrated)."""
     columns: dict[str, list[float | None]] = {}
     for t in grid:
-        mean, var = moments(draw.samples[: min(t, len(draw.samples))])
-        metrics = split_metrics(draw.target, mean, recal.variance(var))
+        mean, var = draw.predictive(predictor, t)
+        metrics = split_metrics(draw.target, mean, predictor.recalibration.variance(var))
         for key, value in metrics.items():
             columns.setdefault(key, []).append(value)
     return columns
@@ -51,7 +50,7 @@ def kappa_curve(
 ) -> dict[str, Any]:
     """Blended-command RMSE and mean human share per (unitless) kappa, with the network-only and
     human-only RMSE; `var_unit` is the checkpoint's label_scale^2 (control/recorded.py)."""
-    mean, raw = moments(draw.samples)
+    mean, raw = draw.predictive(predictor)
     var_unit = float(predictor.label_scale) ** 2
     var = predictor.recalibration.variance(raw)
     rows = kappa_rows(draw.target, mean, var, u_human, kappas, var_unit=var_unit)
@@ -68,10 +67,11 @@ def kappa_curve(
 def novelty(other: Draw, own_test: Draw, predictor: Predictor) -> dict[str, Any]:
     """Does the network know it is somewhere new? The variance's AUROC for these frames vs its own test."""
     parts = [own_test, other]
+    moments = [d.predictive(predictor) for d in parts]
     arrays = {
         "index": np.arange(sum(len(d.target) for d in parts)),
         "target": np.concatenate([d.target for d in parts]),
-        "mean": np.concatenate([moments(d.samples)[0] for d in parts]),
-        "var": np.concatenate([predictor.recalibration.variance(moments(d.samples)[1]) for d in parts]),
+        "mean": np.concatenate([m for m, _ in moments]),
+        "var": np.concatenate([predictor.recalibration.variance(v) for _, v in moments]),
     }
     return ood_summary(arrays, np.repeat([False, True], [len(own_test.target), len(other.target)]))

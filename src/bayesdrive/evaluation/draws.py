@@ -1,8 +1,10 @@
 """One split's MC draw of a checkpoint: its data (own or other logs), seeded blocks, the growing cache.
 
-Samples are drawn in blocks of `mc.block` passes, each block seeded from (seed, split, batch, block), so
-the first t samples of any draw are the same whatever T_max was asked for: a draw is cached (keyed by
-checkpoint content, data, split, seed and sampler settings) and later extended.
+A draw holds the network's raw outputs of every pass (label scale; a head's several values per frame), so
+every method's predictive (`Predictor.of_outputs`) can be taken of any prefix of the passes. Passes are
+drawn in blocks of `mc.block`, each block seeded from (seed, split, batch, block), so the first t passes
+of any draw are the same whatever T_max was asked for: a draw is cached (keyed by checkpoint content,
+data, split, seed and sampler settings) and later extended.
 """
 
 from __future__ import annotations
@@ -27,18 +29,27 @@ from bayesdrive.models import SteeringModule
 from bayesdrive.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
-SAMPLES_VERSION = 1
+SAMPLES_VERSION = 2  # 2: raw outputs per pass (was: curvature samples)
 
 
 @dataclass
 class Draw:
-    """MC samples of one split: frame index, target, drive and time per frame, samples (T, N) in 1/m."""
+    """MC passes of one split: frame index, target, drive and time per frame; outputs (T, N[, values])."""
 
     index: np.ndarray
     target: np.ndarray
     drive: np.ndarray
     time_s: np.ndarray
-    samples: np.ndarray
+    outputs: np.ndarray
+
+    @property
+    def passes(self) -> int:
+        return int(self.outputs.shape[0])
+
+    def predictive(self, predictor: Predictor, passes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and raw variance per frame in 1/m (float64) from the first `passes` passes (all: None)."""
+        p = predictor.of_outputs(torch.from_numpy(self.outputs[:passes]))
+        return p.mean.double().numpy(), p.var.double().numpy()
 
 
 def file_digest(path: Path) -> str:
@@ -104,13 +115,13 @@ def check_frames_feed(datamodule: Any, ckpt: Path, data: dict[str, Any]) -> None
 def draw_blocks(
     predictor: Predictor, loader: Iterable, blocks: range, block: int, seed: int, split: str
 ) -> np.ndarray:
-    """Samples (len(blocks) * block, N) in 1/m; block b of batch i always comes from the same seed."""
+    """Raw outputs (len(blocks) * block, N[, values]); block b of batch i always comes from one seed."""
     per_batch = []
     for i, (x, _, _) in enumerate(loader):
         parts = []
         for b in blocks:
             torch.manual_seed(derived_seed(seed, "evaluate", split, i, b))
-            parts.append(predictor.samples(x, block).double().numpy())
+            parts.append(predictor.outputs(x, block).double().numpy())
         per_batch.append(np.concatenate(parts, axis=0))
     return np.concatenate(per_batch, axis=1)
 
@@ -129,7 +140,7 @@ def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray
 
 
 def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[str, Any], split: str) -> Draw:
-    """At least `mc.samples` samples of the checkpoint on `split` of `data`, from the cache if it has them."""
+    """At least `mc.samples` passes of the checkpoint on `split` of `data`, from the cache if it has them."""
     datamodule = build_datamodule(data)
     loader, frames = split_frames(datamodule, split)
     # a deterministic net needs one pass
@@ -156,6 +167,6 @@ def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[st
         return extra if cached is None else np.concatenate([cached[: have * block], extra], axis=0)
 
     if not cfg.mc.cache:
-        return Draw(samples=complete(None), **frames)
-    samples = growing_array(Path(cfg.paths.cache_dir) / "mc-samples", spec, complete)
-    return Draw(samples=samples, **frames)
+        return Draw(outputs=complete(None), **frames)
+    outputs = growing_array(Path(cfg.paths.cache_dir) / "mc-samples", spec, complete)
+    return Draw(outputs=outputs, **frames)

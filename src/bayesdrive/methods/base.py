@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import torch
 from torch import nn
 
-from bayesdrive.config import ConfigError, InputError
+from bayesdrive.config import ConfigError
 
 
 def tensor_moments(samples: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -45,7 +45,7 @@ class Method:
     name = "method"
     outputs = 1  # values the network's last layer emits per frame
     parts: tuple[str, ...] = ()  # names of `Predictive.parts`, each a registered metric
-    exportable = False  # export.py traces the point forward of `mc_dropout` only
+    exportable = True  # export.py traces the sampler over the network's declared blocks
 
     def adapt(self, net: nn.Module) -> nn.Module:
         """The network this method trains: `net` with its last layer sized to `outputs`."""
@@ -62,7 +62,3 @@ class Method:
     def predictive(self, out: torch.Tensor, scale: torch.Tensor | float) -> Predictive:
         """From T passes' outputs (T, B, ...) and the label scale: mean, variance and parts in 1/m."""
         raise NotImplementedError
-
-    def samples(self, out: torch.Tensor, scale: torch.Tensor | float) -> torch.Tensor:
-        """(T, B) curvature samples in 1/m, for the apps that read per-pass draws (evaluate.py's T curve)."""
-        raise InputError(f"method={self.name} has no per-pass curvature samples (evaluate.py needs them)")

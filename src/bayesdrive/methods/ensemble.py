@@ -93,6 +93,7 @@ class Ensemble(Method):
     """M members of the `head` method; the predictive pools every member's T passes."""
 
     name = "ensemble"
+    exportable = False  # EnsembleNet's batched members are not declared blocks of the sampler
 
     def __init__(self, members: int = 5, head: Method | None = None) -> None:
         check(members >= 2, "members", ">= 2 (one member is not an ensemble)", members)

@@ -12,7 +12,6 @@ class MCDropout(Method):
     """The default: one output, MSE; the predictive is the moments of the T stochastic passes."""
 
     name = "mc_dropout"
-    exportable = True
 
     def loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         return F.mse_loss(out, y)
@@ -20,9 +19,6 @@ class MCDropout(Method):
     def point(self, out: torch.Tensor) -> torch.Tensor:
         return out
 
-    def samples(self, out: torch.Tensor, scale: torch.Tensor | float) -> torch.Tensor:
-        return out * scale
-
     def predictive(self, out: torch.Tensor, scale: torch.Tensor | float) -> Predictive:
-        mean, var = tensor_moments(self.samples(out, scale))
+        mean, var = tensor_moments(out * scale)
         return Predictive(mean, var)
