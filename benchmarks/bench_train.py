@@ -46,6 +46,7 @@ JOBS = {
     "spatial, default precision": [],
     "element, default precision": ["dropout=element"],
     "spatial, fp32 NCHW": ["trainer.precision=32-true", "model.channels_last=false"],
+    "spatial, Adam per-tensor loop": ["model.optimizer.fused=false"],  # torch's default on CPU
 }
 
 
@@ -164,13 +165,13 @@ def main() -> None:
         )
         runs = {name: interleaved_epochs(cfg, reference, args.epochs) for name, cfg in cfgs.items()}
     header = ("lightning/s", "bare/s", "L / bare", "vs reference", "loader x")
-    print(f"{'job':28s} " + " ".join(f"{h:>12s}" for h in header))
+    print(f"{'job':30s} " + " ".join(f"{h:>12s}" for h in header))
     for name, seconds in runs.items():
         rate = frames / statistics.median(seconds["lightning"][1:] or seconds["lightning"])
         bare = frames / statistics.median(seconds["bare loop"][1:] or seconds["bare loop"])
         ratios = [median_ratio(seconds[k], seconds["lightning"]) for k in ("bare loop", "reference")]
         feed = median_ratio(seconds["lightning"], seconds["loader"])
-        print(f"{name:28s} {rate:12.1f} {bare:12.1f} {ratios[0]:12.3f} {ratios[1]:12.3f} {feed:12.1f}")
+        print(f"{name:30s} {rate:12.1f} {bare:12.1f} {ratios[0]:12.3f} {ratios[1]:12.3f} {feed:12.1f}")
     print(
         "\nL / bare: Lightning's step rate over the bare loop's at the same settings (target >= 0.9);"
         "\nvs reference: the job's Lightning rate over the default spatial bare loop's in the same rounds"

@@ -10,7 +10,7 @@ from torch import nn
 from bayesdrive.config import ConfigError, validate
 from bayesdrive.dropout import KINDS, mc_dropout, stochastic_layers
 from bayesdrive.models import SteeringNet
-from bayesdrive.sampling import mc_samples, resolve_method
+from bayesdrive.sampling import forget_weights, mc_samples, resolve_method
 
 SHAPE = (3, 53, 64)  # the smallest frame the 5-conv stack accepts, to keep the tests quick
 
@@ -78,6 +78,19 @@ def test_cached_weights_follow_parameter_updates() -> None:
     fresh = seeded(lambda: mc_samples(copy, x, 4))
     torch.testing.assert_close(after, before + 1.0)
     torch.testing.assert_close(after, fresh)
+
+
+def test_a_fused_optimiser_step_reaches_the_sampler_once_the_weights_are_forgotten() -> None:
+    """torch's fused Adam updates parameters in place without bumping their version: the cache cannot
+    see it, so training forgets the cast weights before every validation and test pass."""
+    net, x = make_net(), frames(2)
+    seeded(lambda: mc_samples(net, x, 4, precision="bf16"))
+    for p in net.parameters():
+        p.grad = torch.ones_like(p)
+    torch.optim.Adam(net.parameters(), lr=0.1, fused=True).step()
+    fresh = seeded(lambda: mc_samples(make_net_like(net), x, 4, precision="bf16"))
+    forget_weights(net)
+    assert torch.equal(seeded(lambda: mc_samples(net, x, 4, precision="bf16")), fresh)
 
 
 def make_net_like(net: SteeringNet) -> SteeringNet:

@@ -120,6 +120,12 @@ Weights = list[tuple[torch.Tensor, torch.Tensor | None]]
 _PREPARED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
+def forget_weights(net: nn.Module) -> None:
+    """Drop `net`'s cast weights and copies. Needed where parameters change without a version bump: a
+    fused optimiser step (torch.optim.Adam(fused=True)) updates them in place and leaves `_version` alone."""
+    _PREPARED.pop(net, None)
+
+
 def _layout(op: nn.Module, w: torch.Tensor) -> torch.Tensor:
     return w.t().contiguous() if isinstance(op, nn.Linear) else w
 

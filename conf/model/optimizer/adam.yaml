@@ -4,3 +4,6 @@ _target_: torch.optim.Adam
 _partial_: true
 lr: 0.001
 weight_decay: 0.0
+# One kernel over all parameters: on CPU torch's default is a per-tensor loop, 3-6x slower for this
+# network's 3.2M parameters (docs/PERFORMANCE.md); same update up to float rounding.
+fused: true

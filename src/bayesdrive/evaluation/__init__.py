@@ -49,6 +49,7 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     return {
         "checkpoint": str(ckpt.resolve()),
         "job_dir": str(job) if job else None,
+        "method": predictor.method.name,
         "dropout": run.get("dropout", {}).get("kind"),
         "run_seed": run.get("seed"),
         "data": None if data is own else {"source": data["source"].get("name"), "root": data.get("root")},

@@ -19,6 +19,7 @@ from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics import PredictionGatherer, baseline_rmse, split_curves
 from bayesdrive.metrics.recalibration import METHODS, Recalibration, fit_recalibration
 from bayesdrive.predictor import Predictor
+from bayesdrive.sampling import forget_weights
 from bayesdrive.seeding import derived_seed
 
 Batch = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
@@ -141,9 +142,11 @@ class SteeringModule(pl.LightningModule):
 
     # ---- evaluation -----------------------------------------------------------------------------
     def on_validation_epoch_start(self) -> None:
+        forget_weights(self.net)  # the optimiser's steps since the last pass (a fused one leaves no trace)
         self._reseed("val" if self.trainer.state.fn == "fit" else "val-final")
 
     def on_test_epoch_start(self) -> None:
+        forget_weights(self.net)
         self._reseed("test")
 
     def _evaluation_step(self, batch: Batch, stage: str) -> None:
