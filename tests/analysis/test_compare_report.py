@@ -174,3 +174,33 @@ def test_bad_input_is_one_line_error(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert not (tmp_path / "report").exists()
     with pytest.raises(ConfigError, match="no training jobs"):
         compare([tmp_path])
+
+
+def test_shared_control_table_takes_the_kappa_of_lowest_mean_blended_rmse(tmp_path: Path) -> None:
+    """Group spatial is best at kappa 10 (on average, though one checkpoint prefers 100), element at 100."""
+    sweep = plant_sweep(
+        tmp_path / "sweep", {"spatial": {"test/rmse": [1, 2]}, "element": {"test/rmse": [3, 4]}}
+    )
+    curves = {"0": [0.9, 0.5, 0.6], "1": [0.9, 0.7, 0.65], "2": [0.9, 0.8, 0.4], "3": [0.9, 0.8, 0.6]}
+    checkpoints = [
+        {
+            "checkpoint": f"{sweep / job}/last.ckpt",
+            "job_dir": str(sweep / job),
+            "t": {"grid": [1, 50], "metrics": {m: [1.0, 0.9] for m in ("rmse", "nll", "calibration_error")}},
+            "kappa": {
+                "kappa": [0.0, 10.0, 100.0],
+                "rmse": rmse,
+                "human_share": [0.0, 0.2, 0.6],
+                "rmse_network": 0.9,
+                "rmse_human": 0.3,
+            },
+        }
+        for job, rmse in curves.items()
+    ]
+    (sweep / "evaluate").mkdir()
+    record = {"split": "test", "samples": 50, "checkpoints": checkpoints}
+    (sweep / "evaluate" / "evaluation.json").write_text(json.dumps(record))
+    assert main(["compare", str(sweep)]) == 0
+    report = (sweep / "report" / "report.md").read_text()
+    assert "| dropout=spatial | 2 | 10 | 0.6 +- 0.14 | 0.2 | 0.9 | 0.3 |" in report
+    assert "| dropout=element | 2 | 100 | 0.5 +- 0.14 | 0.6 | 0.9 | 0.3 |" in report

@@ -10,6 +10,7 @@ import csv
 import html
 import json
 import math
+import statistics
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -222,6 +223,44 @@ VERDICT_NOTE = (
 )
 
 
+KAPPA_HEADER = ["group", "checkpoints", "best kappa", "blended RMSE", "human share", "network RMSE", "human"]
+
+
+def kappa_table(comp: Comparison) -> list[list[str]]:
+    """Per group, from evaluate.py's kappa curves: the kappa whose blended RMSE is lowest on average over
+    the group's checkpoints, that RMSE (mean +- std) and mean human share, against network or human alone."""
+    curves: dict[str, list[dict[str, Any]]] = {}
+    for ev in comp.evaluations:
+        group = comp.group_of(ev.get("job_dir"))
+        if group is not None:
+            curves.setdefault(group, []).append(ev["kappa"])
+    rows = []
+    for group in comp.groups:
+        kappas = [c for c in curves.get(group, []) if c["kappa"] == curves[group][0]["kappa"]]
+        if not kappas:
+            continue
+        rmse = [c["rmse"] for c in kappas]
+        best = min(range(len(rmse[0])), key=lambda i: sum(r[i] for r in rmse))
+        at_best = [r[best] for r in rmse]
+        share = [c["human_share"][best] for c in kappas]
+        rows.append(
+            [
+                group,
+                str(len(kappas)),
+                fmt(kappas[0]["kappa"][best]),
+                _spread(at_best),
+                fmt(statistics.mean(share), 3),
+                fmt(statistics.mean(c["rmse_network"] for c in kappas)),
+                fmt(statistics.mean(c["rmse_human"] for c in kappas)),
+            ]
+        )
+    return rows
+
+
+def _spread(values: list[float]) -> str:
+    return f"{fmt(statistics.mean(values))} +- {fmt(statistics.stdev(values) if len(values) > 1 else 0.0, 2)}"
+
+
 def blocks(comp: Comparison, figures: list[tuple[str, str]], stamp_: dict[str, Any]) -> list[Block]:
     out: list[Block] = [("h1", "Comparison report"), ("p", summary_paragraph(comp)), ("h2", "Verdicts")]
     out.append(("list", [v["text"] for v in comp.verdicts] or ["No claims apply to this sweep."]))
@@ -245,6 +284,17 @@ def blocks(comp: Comparison, figures: list[tuple[str, str]], stamp_: dict[str, A
         ),
         ("table", (header, rows)),
     ]
+    if kappa := kappa_table(comp):
+        out += [
+            ("h2", "Shared control on the recorded frames"),
+            (
+                "p",
+                "From evaluate.py's kappa curves (u = (1 - s) u_net + s u_human, s = clip(kappa Var, 0, 1),"
+                " the simulated human): per group the kappa of lowest mean blended RMSE over its checkpoints"
+                " (1/m), the mean human share there, and the network and the human alone.",
+            ),
+            ("table", (KAPPA_HEADER, kappa)),
+        ]
     excluded = [r for r, j in zip(job_rows(comp), comp.jobs, strict=True) if not j.ok]
     out += [("h2", "Jobs left out of the statistics")]
     out.append(
