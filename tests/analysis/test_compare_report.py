@@ -202,5 +202,6 @@ def test_shared_control_table_takes_the_kappa_of_lowest_mean_blended_rmse(tmp_pa
     (sweep / "evaluate" / "evaluation.json").write_text(json.dumps(record))
     assert main(["compare", str(sweep)]) == 0
     report = (sweep / "report" / "report.md").read_text()
-    assert "| dropout=spatial | 2 | 10 | 0.6 +- 0.14 | 0.2 | 0.9 | 0.3 |" in report
-    assert "| dropout=element | 2 | 100 | 0.5 +- 0.14 | 0.6 | 0.9 | 0.3 |" in report
+    # at share 0.25, an eighth of the way from kappa 10 (0.2) to 100 (0.6): 0.5125, 0.69375 | 0.75, 0.775
+    assert "| dropout=spatial | 2 | 10 | 0.6 +- 0.14 | 0.2 | 0.6031 +- 0.13 | 0.9 | 0.3 |" in report
+    assert "| dropout=element | 2 | 100 | 0.5 +- 0.14 | 0.6 | 0.7625 +- 0.018 | 0.9 | 0.3 |" in report

@@ -15,6 +15,8 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from bayesdrive.analysis.compare import Comparison
 from bayesdrive.analysis.plots import draw_all
 from bayesdrive.analysis.stamp import stamp
@@ -223,12 +225,18 @@ VERDICT_NOTE = (
 )
 
 
-KAPPA_HEADER = ["group", "checkpoints", "best kappa", "blended RMSE", "human share", "network RMSE", "human"]
+SHARE = 0.25  # the human share at which the methods' blends are compared
+KAPPA_HEADER = [
+    "group", "checkpoints", "best kappa", "blended RMSE", "human share", f"RMSE at share {SHARE}",
+    "network RMSE", "human",
+]  # fmt: skip
 
 
 def kappa_table(comp: Comparison) -> list[list[str]]:
     """Per group, from evaluate.py's kappa curves: the kappa whose blended RMSE is lowest on average over
-    the group's checkpoints, that RMSE (mean +- std) and mean human share, against network or human alone."""
+    the group's checkpoints, that RMSE (mean +- std) and mean human share; the blended RMSE where the
+    human steers a fixed share (interpolated along each curve: who spends the same human effort best);
+    the network and the human alone."""
     curves: dict[str, list[dict[str, Any]]] = {}
     for ev in comp.evaluations:
         group = comp.group_of(ev.get("job_dir"))
@@ -250,6 +258,7 @@ def kappa_table(comp: Comparison) -> list[list[str]]:
                 fmt(kappas[0]["kappa"][best]),
                 _spread(at_best),
                 fmt(statistics.mean(share), 3),
+                _spread([float(np.interp(SHARE, c["human_share"], c["rmse"])) for c in kappas]),
                 fmt(statistics.mean(c["rmse_network"] for c in kappas)),
                 fmt(statistics.mean(c["rmse_human"] for c in kappas)),
             ]
@@ -291,7 +300,8 @@ def blocks(comp: Comparison, figures: list[tuple[str, str]], stamp_: dict[str, A
                 "p",
                 "From evaluate.py's kappa curves (u = (1 - s) u_net + s u_human, s = clip(kappa Var, 0, 1),"
                 " the simulated human): per group the kappa of lowest mean blended RMSE over its checkpoints"
-                " (1/m), the mean human share there, and the network and the human alone.",
+                " (1/m), the mean human share there, the blended RMSE where the human steers a quarter of the"
+                " time (interpolated along each curve), and the network and the human alone.",
             ),
             ("table", (KAPPA_HEADER, kappa)),
         ]
