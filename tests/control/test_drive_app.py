@@ -12,7 +12,7 @@ from PIL import Image
 
 from bayesdrive.config import ConfigError
 from bayesdrive.control.driving import drive
-from bayesdrive.control.tradeoff import write_tradeoff
+from bayesdrive.control.tradeoff import AVERAGED, write_tradeoff
 from conftest import ROOT, compose_config  # tests/conftest.py
 
 SHORT = ("sim.duration_s=3", "sim.image_size=[33,100]", "output.animation_every=5")
@@ -224,3 +224,32 @@ def test_trained_checkpoint_drives_and_replays(tmp_path, make_config):
     preds = np.load(tmp_path / "train" / "predictions" / "test.npz")
     arrays = np.load(tmp_path / "replay" / "replay.npz")
     np.testing.assert_allclose(np.sort(arrays["target"]), np.sort(preds["target"]), rtol=1e-6)
+
+
+def test_the_tradeoff_keeps_total_and_epistemic_variance_apart(tmp_path):
+    """The share rule reading the total or only the epistemic variance are two curves; the baselines,
+    which read no variance, pool their seeds across the choice."""
+
+    def episode(job: int, policy: str, kappa: float, part: str, seed: int, share: float) -> None:
+        metrics = dict.fromkeys(AVERAGED, 0.0) | {"mean_share": share, "time_to_first_departure_s": None}
+        record = {"task": "episode", "policy": policy, "kappa": kappa, "share": "variance"}
+        record |= {"uncertainty": part, "seed": seed, "episode": metrics}
+        (tmp_path / str(job)).mkdir()
+        (tmp_path / str(job) / "metrics.json").write_text(json.dumps(record))
+
+    for job, (policy, kappa, part, seed, share) in enumerate(
+        [
+            ("network", 0.0, "total", 0, 0.0),
+            ("network", 0.0, "epistemic", 0, 0.0),
+            ("shared", 1.0, "total", 0, 0.8),
+            ("shared", 1.0, "total", 1, 0.6),
+            ("shared", 1.0, "epistemic", 0, 0.2),
+            ("shared", 1.0, "epistemic", 1, 0.1),
+        ]
+    ):
+        episode(job, policy, kappa, part, seed, share)
+    rows = {(r["policy"], r["uncertainty"]): r for r in write_tradeoff(tmp_path)}
+    assert set(rows) == {("network", ""), ("shared", "epistemic"), ("shared", "total")}
+    assert rows[("network", "")]["seeds"] == 1
+    assert rows[("shared", "total")]["mean_share"] == pytest.approx(0.7)
+    assert rows[("shared", "epistemic")]["mean_share"] == pytest.approx(0.15)

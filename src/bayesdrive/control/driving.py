@@ -123,6 +123,7 @@ def episode_job(
         policy=rule.policy,
         kappa=rule.kappa,
         share=rule.mode,
+        uncertainty=str(cfg.control.uncertainty),
         var_unit=rule.var_unit,
         perception="oracle" if cfg.ckpt is None else "network",
         human=episode.human.name,

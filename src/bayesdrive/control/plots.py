@@ -117,12 +117,16 @@ def tradeoff_plot(
     """Safety (each of `ys`) against human effort (x) for shared control over kappa, both baselines marked."""
     fig, axes = plt.subplots(1, len(ys), figsize=(5.5 * len(ys), 4.5), squeeze=False)
     shared = sorted((r for r in rows if r["policy"] == "shared"), key=lambda r: r["kappa"])
+    parts = sorted({r.get("uncertainty", "total") for r in shared})
     for ax, y in zip(axes[0], ys, strict=True):
-        ax.plot([r[x] for r in shared], [r[y] for r in shared], "o-", label="shared (kappa)")
-        for r in shared:
-            ax.annotate(
-                f"{r['kappa']:g}", (r[x], r[y]), textcoords="offset points", xytext=(4, 4), fontsize=8
-            )
+        for part in parts:
+            line = [r for r in shared if r.get("uncertainty", "total") == part]
+            label = "shared (kappa)" if len(parts) == 1 else f"shared (kappa), {part} variance"
+            ax.plot([r[x] for r in line], [r[y] for r in line], "o-", label=label)
+            for r in line:
+                ax.annotate(
+                    f"{r['kappa']:g}", (r[x], r[y]), textcoords="offset points", xytext=(4, 4), fontsize=8
+                )
         for policy, marker in (("network", "s"), ("human", "^")):
             base = [r for r in rows if r["policy"] == policy]
             if base:

@@ -2,8 +2,8 @@
 
 `TradeoffCallback` runs when a multirun ends (it is set in conf/drive.yaml) and writes `tradeoff.json`
 and `tradeoff.png` into the sweep folder; `python -m bayesdrive.control.tradeoff <sweep dir>` redraws
-them. Jobs of one (policy, kappa, share) are averaged over their seeds. kappa=0 is the network-only and
-kappa=inf the human-only baseline.
+them. Jobs of one (policy, kappa, share, uncertainty) are averaged over their seeds. kappa=0 is the
+network-only and kappa=inf the human-only baseline.
 """
 
 from __future__ import annotations
@@ -31,17 +31,26 @@ AVERAGED = (
 
 
 def collect(sweep_dir: str | Path) -> list[dict[str, Any]]:
-    """One row per (policy, kappa, share): metrics averaged over the seeds of the sweep's episode jobs."""
+    """One row per (policy, kappa, share rule, variance read): metrics averaged over the seeds of the
+    sweep's episode jobs; the baselines ignore the rule, so their seeds pool across it."""
     groups: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
     for path in sorted(Path(sweep_dir).glob("*/metrics.json")):
         record = read_record(path)
         if record.get("task") != "episode":
             continue
         kappa = math.inf if record["policy"] == "human" else float(record["kappa"])
-        groups[(record["policy"], kappa, record["share"])].append(record)
+        rule = (
+            (record["share"], record.get("uncertainty", "total"))
+            if record["policy"] == "shared"
+            else ("", "")
+        )
+        groups[(record["policy"], kappa, *rule)].append(record)
     rows = []
-    for (policy, kappa, share), records in sorted(groups.items(), key=lambda g: (g[0][1], g[0][0])):
-        row: dict[str, Any] = {"policy": policy, "kappa": kappa, "share": share, "seeds": len(records)}
+    for (policy, kappa, share, part), records in sorted(
+        groups.items(), key=lambda g: (g[0][1], g[0][0], g[0][3])
+    ):
+        row: dict[str, Any] = {"policy": policy, "kappa": kappa, "share": share, "uncertainty": part}
+        row["seeds"] = len({r["seed"] for r in records})
         for key in AVERAGED:
             values = [r["episode"][key] for r in records if r["episode"].get(key) is not None]
             row[key] = sum(values) / len(values) if values else None
@@ -64,7 +73,8 @@ class TradeoffCallback(Callback):
         rows = write_tradeoff(config.hydra.sweep.dir)
         for r in rows:
             print(
-                f"{r['policy']:7s} kappa={r['kappa']:<6g} mean s {r['mean_share']:.3f}  "
+                f"{r['policy']:7s} kappa={r['kappa']:<6g} {r['uncertainty'] or '-':10s} "
+                f"mean s {r['mean_share']:.3f}  "
                 f"departures/km {r['departures_per_km']:.2f}  mean |e| {r['mean_abs_offset_m']:.3f} m  "
                 f"autonomy {r['autonomy']:.3f}  ({r['seeds']} seeds)"
             )
