@@ -1,7 +1,7 @@
 defaults:
   - _self_
   - optimizer: adam
-  - scheduler: null   # model/scheduler=cosine: per-step warm-up and cosine decay
+  - scheduler: null   # model/scheduler=cosine | one_cycle: per-step warm-up, then decay
 
 _target_: bayesdrive.models.SteeringModule
 _convert_: all

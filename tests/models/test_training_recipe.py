@@ -19,6 +19,10 @@ class Probe(pl.Callback):
 
     def __init__(self) -> None:
         self.seen: list[tuple[int, float, dict]] = []
+        self.lrs: list[float] = []  # the learning rate each optimiser step runs with
+
+    def on_train_batch_start(self, trainer, module, batch, batch_idx) -> None:
+        self.lrs.append(trainer.optimizers[0].param_groups[0]["lr"])
 
     def on_train_batch_end(self, trainer, module, outputs, batch, batch_idx) -> None:
         warmup = stochastic_layers(module.net)[0].warmup
@@ -55,6 +59,15 @@ def test_warmup_cosine_rises_then_decays_to_its_floor() -> None:
     assert lrs[0] == pytest.approx(0.1) and lrs[9] == pytest.approx(1.0)
     assert np.all(np.diff(lrs[:10]) > 0) and np.all(np.diff(lrs[10:]) <= 1e-12)
     assert lrs[-1] == pytest.approx(0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * 89 / 90)))
+
+
+def test_one_cycle_rises_to_max_lr_then_anneals_below_the_start(make_config, probe) -> None:
+    train(make_config("model/scheduler=one_cycle", "trainer.max_epochs=4", "data.batch_size=8"))
+    lrs = np.asarray(probe.lrs)
+    peak = int(np.argmax(lrs))
+    assert lrs[0] == pytest.approx(0.003 / 25) and lrs[peak] == pytest.approx(0.003, rel=0.01)
+    assert 0 < peak < len(lrs) - 1 and np.all(np.diff(lrs[: peak + 1]) > 0)
+    assert np.all(np.diff(lrs[peak:]) < 0) and lrs[-1] < lrs[0] / 10
 
 
 def test_auto_precision_follows_the_hardware_and_explicit_values_pass() -> None:
