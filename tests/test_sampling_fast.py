@@ -82,7 +82,7 @@ def test_cached_weights_follow_parameter_updates() -> None:
 
 def test_a_fused_optimiser_step_reaches_the_sampler_once_the_weights_are_forgotten() -> None:
     """torch's fused Adam updates parameters in place without bumping their version: the cache cannot
-    see it, so training forgets the cast weights before every validation and test pass."""
+    see it, so training forgets the cast weights after every optimiser step (a step hook)."""
     net, x = make_net(), frames(2)
     seeded(lambda: mc_samples(net, x, 4, precision="bf16"))
     for p in net.parameters():

@@ -72,8 +72,7 @@ class MCPredictor(nn.Module):
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         weights = prepared_weights(self.net, self.layers, torch.float32)
         out = sampled_forward(self.layers, weights, x, self._mask, self.samples, self.factored, False)
-        values = () if self.method.outputs == 1 else (self.method.outputs,)
-        passes = out.reshape(-1, self.samples, *values).transpose(0, 1)  # (T, B[, values])
+        passes = out.reshape(-1, self.samples, *out.shape[1:]).transpose(0, 1)  # (T, B[, values])
         p = self.method.predictive(passes, self.label_scale)
         return p.mean, scaled_variance(p.var, self.var_scale, self.tau_inv)
 

@@ -25,6 +25,7 @@ import logging
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -126,6 +127,16 @@ def forget_weights(net: nn.Module) -> None:
     _PREPARED.pop(net, None)
 
 
+def _cached(net: nn.Module, key: object, tensors: list[torch.Tensor], build: Callable[[], object]) -> Any:
+    """`build()`, kept per network and key; rebuilt when one of `tensors` changed (version or storage)."""
+    stamp = tuple((t._version, t.data_ptr()) for t in tensors)
+    cache = _PREPARED.setdefault(net, {})
+    hit = cache.get(key)
+    if hit is None or hit[0] != stamp:
+        hit = cache[key] = (stamp, build())
+    return hit[1]
+
+
 def _layout(op: nn.Module, w: torch.Tensor) -> torch.Tensor:
     return w.t().contiguous() if isinstance(op, nn.Linear) else w
 
@@ -137,16 +148,15 @@ def prepared_weights(net: nn.Module, layers: list[Layer], dtype: torch.dtype) ->
     times faster on CPU than F.linear's transposed view in bf16.
     """
     params = [(layer.op.weight, layer.op.bias) for layer in layers]
-    stamp = tuple((w._version, w.data_ptr(), None if b is None else b._version) for w, b in params)
-    cache = _PREPARED.setdefault(net, {})
-    hit = cache.get(dtype)
-    if hit is None or hit[0] != stamp:
-        cast = [
+    return _cached(
+        net,
+        dtype,
+        [t for pair in params for t in pair if t is not None],
+        lambda: [
             (_layout(layer.op, w.detach().to(dtype)), None if b is None else b.detach().to(dtype))
             for layer, (w, b) in zip(layers, params, strict=True)
-        ]
-        hit = cache[dtype] = (stamp, cast)
-    return hit[1]
+        ],
+    )
 
 
 def prepared_net(net: nn.Module, dtype: torch.dtype | None, channels_last: bool) -> nn.Module:
@@ -159,19 +169,13 @@ def prepared_net(net: nn.Module, dtype: torch.dtype | None, channels_last: bool)
     """
     if dtype is None and not channels_last:
         return net
-    tensors = [*net.parameters(), *net.buffers()]
-    stamp = tuple((t._version, t.data_ptr()) for t in tensors)
-    cache = _PREPARED.setdefault(net, {})
-    key = ("net", dtype, channels_last)
-    hit = cache.get(key)
-    if hit is None or hit[0] != stamp:
+
+    def cast() -> nn.Module:
         twin = copy.deepcopy(net).requires_grad_(False)
-        if dtype is not None:
-            twin = twin.to(dtype)
-        if channels_last:
-            twin = twin.to(memory_format=torch.channels_last)
-        hit = cache[key] = (stamp, twin)
-    twin = hit[1]
+        twin = twin if dtype is None else twin.to(dtype)
+        return twin.to(memory_format=torch.channels_last) if channels_last else twin
+
+    twin = _cached(net, ("net", dtype, channels_last), [*net.parameters(), *net.buffers()], cast)
     for mine, theirs in zip(net.modules(), twin.modules(), strict=True):  # mode, keep_prob, warm-up
         theirs.__dict__.update(_settings(mine))
     return twin

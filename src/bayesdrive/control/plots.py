@@ -117,10 +117,10 @@ def tradeoff_plot(
     """Safety (each of `ys`) against human effort (x) for shared control over kappa, both baselines marked."""
     fig, axes = plt.subplots(1, len(ys), figsize=(5.5 * len(ys), 4.5), squeeze=False)
     shared = sorted((r for r in rows if r["policy"] == "shared"), key=lambda r: r["kappa"])
-    parts = sorted({r.get("uncertainty", "total") for r in shared})
+    parts = sorted({r["uncertainty"] for r in shared})
     for ax, y in zip(axes[0], ys, strict=True):
         for part in parts:
-            line = [r for r in shared if r.get("uncertainty", "total") == part]
+            line = [r for r in shared if r["uncertainty"] == part]
             label = "shared (kappa)" if len(parts) == 1 else f"shared (kappa), {part} variance"
             ax.plot([r[x] for r in line], [r[y] for r in line], "o-", label=label)
             for r in line:

@@ -142,11 +142,9 @@ class SteeringModule(pl.LightningModule):
 
     # ---- evaluation -----------------------------------------------------------------------------
     def on_validation_epoch_start(self) -> None:
-        forget_weights(self.net)  # the optimiser's steps since the last pass (a fused one leaves no trace)
         self._reseed("val" if self.trainer.state.fn == "fit" else "val-final")
 
     def on_test_epoch_start(self) -> None:
-        forget_weights(self.net)
         self._reseed("test")
 
     def _evaluation_step(self, batch: Batch, stage: str) -> None:
@@ -217,6 +215,8 @@ class SteeringModule(pl.LightningModule):
     # ---- optimisation and checkpoints -----------------------------------------------------------
     def configure_optimizers(self) -> Any:
         optimizer = self.optimizer_factory(params=self.parameters())
+        # every step moves the weights the sampler keeps cast; a fused step leaves no version trace
+        optimizer.register_step_post_hook(lambda *_: forget_weights(self.net))
         if self.scheduler_factory is None:
             return optimizer
         if "total_steps" in inspect.signature(self.scheduler_factory).parameters:  # a per-step schedule
