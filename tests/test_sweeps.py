@@ -20,10 +20,10 @@ ROOT = Path(__file__).resolve().parents[1]
 TRAIN_SWEEPS = ("paper", "dropout_family", "keep_prob_grid")
 
 
-def sweep_params(name: str, config: str = "train") -> tuple[dict, dict]:
+def sweep_params(name: str, config: str = "train", *overrides: str) -> tuple[dict, dict]:
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config, overrides=[f"+sweep={name}"], return_hydra_config=True)
+        cfg = compose(config, overrides=[f"+sweep={name}", *overrides], return_hydra_config=True)
     return dict(cfg.hydra.sweeper.params), cfg
 
 
@@ -52,6 +52,14 @@ def test_training_sweeps_compose_on_the_paper_settings(name: str, jobs: int) -> 
 def test_paper_sweep_compares_spatial_and_element_over_ten_seeds() -> None:
     params, _ = sweep_params("paper")
     assert params == {"dropout": "spatial,element", "seed": "range(10)"}
+
+
+def test_real_folds_sweep_tests_every_block_of_a_log_source_over_three_seeds() -> None:
+    params, cfg = sweep_params("real_folds", "train", "data=udacity_ch2", "data.root=logs")
+    folds = int(params["data.source.split.folds"])
+    assert folds >= 3 and str(params["data.source.split.fold"]) == f"range({folds})"
+    assert params["seed"] == "range(3)" and combinations(params) == 3 * folds
+    assert cfg.data.source.split.by == "time" and cfg.trainer.max_epochs == 20  # the log source's own recipe
 
 
 @pytest.mark.parametrize(("name", "key"), [("mc_samples", "mc.samples"), ("kappa", "human.noise_std")])

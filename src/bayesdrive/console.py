@@ -10,7 +10,6 @@ _QUIET_LINES = (("lightning.pytorch.utilities.rank_zero", "💡 Tip:"),)
 # Deprecations raised inside dependencies (not in bayesdrive): nothing a user of bayesdrive can act on.
 _QUIET_WARNINGS = (
     r"(?s).*isinstance\(treespec, LeafSpec\)",
-    r"(?s).*validated against ConfigStore schema",  # conf/hydra/launcher/joblib.yaml, checked as intended
     # Lightning's hint on any machine with SLURM installed; jobs reach SLURM through hydra/launcher=slurm
     r"(?s)The `srun` command is available on your system but is not used",
 )
