@@ -26,11 +26,16 @@ def _private_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
     os.environ.setdefault("WANDB_MODE", "disabled")
 
 
-def compose_config(overrides: Sequence[str], output_dir: Path, config_name: str = "train") -> DictConfig:
-    """The config `python train.py <overrides>` would run, writing into `output_dir`."""
+def hydra_compose(*overrides: str, config_name: str = "train") -> DictConfig:
+    """The app's config for `overrides`, its `hydra` node (launcher, sweeper, mode) included."""
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name, overrides=list(overrides), return_hydra_config=True)
+        return compose(config_name, overrides=list(overrides), return_hydra_config=True)
+
+
+def compose_config(overrides: Sequence[str], output_dir: Path, config_name: str = "train") -> DictConfig:
+    """The config `python train.py <overrides>` would run, writing into `output_dir`."""
+    cfg = hydra_compose(*overrides, config_name=config_name)
     HydraConfig().set_config(cfg)
     with open_dict(cfg):
         cfg.paths.output_dir = str(output_dir)

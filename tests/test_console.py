@@ -4,16 +4,11 @@ from __future__ import annotations
 
 import logging
 import warnings
-from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 
-import bayesdrive.config  # noqa: F401  (registers the schema)
 from bayesdrive.console import quiet_dependencies
-
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import hydra_compose
 
 
 def test_dependency_hints_are_dropped_and_others_kept() -> None:
@@ -41,12 +36,8 @@ def test_lightning_tip_line_is_dropped(caplog: pytest.LogCaptureFixture) -> None
 
 def test_the_joblib_launcher_composes_without_a_deprecation_notice() -> None:
     """Its loky workers compose the config before any filter of ours runs, so no notice may arise at all."""
-    GlobalHydra.instance().clear()
-    with (
-        warnings.catch_warnings(record=True) as seen,
-        initialize_config_dir(str(ROOT / "conf"), version_base="1.3"),
-    ):
+    with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
-        cfg = compose("train", overrides=["hydra/launcher=joblib"], return_hydra_config=True)
+        cfg = hydra_compose("hydra/launcher=joblib")
     assert [str(w.message) for w in seen] == []
     assert cfg.hydra.launcher.n_jobs == -1 and cfg.hydra.launcher.prefer == "processes"  # one job per core

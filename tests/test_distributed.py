@@ -11,8 +11,6 @@ from pathlib import Path
 import hydra
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf, open_dict
@@ -21,18 +19,13 @@ import bayesdrive.config  # noqa: F401  (registers the schema the configs extend
 from bayesdrive import distributed
 from bayesdrive.distributed import HydraDDPStrategy, JobLauncher
 from bayesdrive.training import trainer_precision
+from conftest import hydra_compose
 
 ROOT = Path(__file__).resolve().parents[1]
 APP = ROOT / "train.py"
 # 15 frames per val/test split: odd, so a 2-rank DistributedSampler pads one duplicate; batches of 4 frames.
 TINY_DDP = ("debug=fast", "mc.precision=fp32", "data.source.frames_per_drive=15", "data.eval_batch_size=4")
 SPLIT_FRAMES = 15
-
-
-def _hydra_compose(*overrides: str):
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose("train", overrides=list(overrides), return_hydra_config=True)
 
 
 def _run_app(*args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -82,7 +75,7 @@ def test_gpu_trainer_configs_resolve(make_config, choice: str, devices: int, pre
 
 
 def test_slurm_launcher_follows_the_trainer() -> None:
-    cfg = _hydra_compose("hydra/launcher=slurm", "trainer=dgx", "trainer.num_nodes=2")
+    cfg = hydra_compose("hydra/launcher=slurm", "trainer=dgx", "trainer.num_nodes=2")
     launcher = OmegaConf.to_container(cfg.hydra.launcher, resolve=True)
     assert (launcher["nodes"], launcher["tasks_per_node"], launcher["gpus_per_node"]) == (2, 8, 8)
     assert launcher["max_num_timeout"] >= 1 and launcher["timeout_min"] > 0
@@ -92,7 +85,7 @@ def test_slurm_launcher_follows_the_trainer() -> None:
 
 # ---- child ranks -----------------------------------------------------------------------------------------
 def test_child_rank_runs_only_its_own_job(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    cfg = _hydra_compose("dropout=element", "trainer=ddp_cpu", "seed=3")
+    cfg = hydra_compose("dropout=element", "trainer=ddp_cpu", "seed=3")
     job_dir = tmp_path / "sweep" / "1"
     with open_dict(cfg):
         cfg.hydra.runtime.output_dir = str(job_dir)

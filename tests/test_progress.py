@@ -11,12 +11,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf, open_dict
 
 from bayesdrive.analysis.__main__ import main as analysis_main
 from bayesdrive.progress import planned_jobs, summarise
+from conftest import hydra_compose
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCHERS = ["basic", pytest.param("joblib", marks=pytest.mark.slow)]
@@ -25,9 +24,7 @@ LAUNCHERS = ["basic", pytest.param("joblib", marks=pytest.mark.slow)]
 def _planned(config: str | None, *task: str) -> int | None:
     """The plan of `python train.py -m [+sweep=config] <task>`: the sweep composed, the command line as
     a launch records it (compose() takes no sweep values)."""
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("train", overrides=[config] if config else [], return_hydra_config=True)
+    cfg = hydra_compose(*([config] if config else []))
     with open_dict(cfg):
         cfg.hydra.overrides.task = [*([config] if config else []), *task]
     return planned_jobs(cfg)

@@ -9,21 +9,18 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from hydra.errors import ConfigCompositionException
 
 from bayesdrive.config import ConfigError
 from bayesdrive.training import train
+from conftest import hydra_compose
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN_SWEEPS = ("paper", "dropout_family", "keep_prob_grid")
 
 
 def sweep_params(name: str, config: str = "train", *overrides: str) -> tuple[dict, dict]:
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config, overrides=[f"+sweep={name}", *overrides], return_hydra_config=True)
+    cfg = hydra_compose(f"+sweep={name}", *overrides, config_name=config)
     return dict(cfg.hydra.sweeper.params), cfg
 
 
