@@ -5,9 +5,9 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
-from bayesdrive.config import InputError
+from bayesdrive.apps.drive import drive
 from bayesdrive.console import quiet_dependencies
-from bayesdrive.control.driving import drive
+from bayesdrive.errors import InputError
 
 quiet_dependencies()
 

@@ -9,9 +9,9 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from bayesdrive.config import InputError
+from bayesdrive.apps.evaluate import evaluate, write_outputs
 from bayesdrive.console import quiet_dependencies
-from bayesdrive.evaluation import evaluate, write_outputs
+from bayesdrive.errors import InputError
 
 quiet_dependencies()
 

@@ -8,8 +8,8 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
-from bayesdrive.config import InputError
-from bayesdrive.export import export_checkpoint
+from bayesdrive.apps.export import export_checkpoint
+from bayesdrive.errors import InputError
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="export")

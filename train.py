@@ -10,10 +10,10 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from bayesdrive.config import InputError
+from bayesdrive.apps.train import metric_value, train
 from bayesdrive.console import quiet_dependencies
 from bayesdrive.distributed import remember_entry
-from bayesdrive.training import metric_value, train
+from bayesdrive.errors import InputError
 
 quiet_dependencies()
 

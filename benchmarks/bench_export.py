@@ -3,7 +3,7 @@
     python benchmarks/bench_export.py                  # T=50, batch 1
     python benchmarks/bench_export.py --samples 10 50 --batch 1 8
 
-Each exported graph holds the T passes (see src/bayesdrive/export.py). `repeated` is the same graph with
+Each exported graph holds the T passes (see src/bayesdrive/apps/export.py). `repeated` is the same graph with
 conv2 run on all T copies; `factored` (the export's default under spatial dropout) runs conv2's
 per-channel partials once per frame. The eager production sampler (`mc_samples`, config defaults) is
 timed in the same interleaved rounds for reference. Prints a table; asserts nothing about speed.
@@ -23,9 +23,9 @@ import onnxruntime as ort
 import torch
 from bench_mc import cpu_name, frames, interleaved
 
-from bayesdrive.export import MCPredictor, export
+from bayesdrive.apps.export import MCPredictor, export
+from bayesdrive.mc.sampling import mc_samples
 from bayesdrive.models import SteeringNet
-from bayesdrive.sampling import mc_samples
 
 
 def runners(net: SteeringNet, samples: int, tmp: Path, threads: int) -> dict[str, Callable]:

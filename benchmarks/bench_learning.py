@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from bayesdrive.data import SyntheticSource
-from bayesdrive.dropout import stochastic_layers
+from bayesdrive.mc.dropout import stochastic_layers
 from bayesdrive.models import SteeringNet
 
 

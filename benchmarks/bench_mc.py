@@ -26,10 +26,8 @@ from torch import nn
 
 from bayesdrive.config import SamplerConfig
 from bayesdrive.data import SyntheticSource
-from bayesdrive.dropout import mc_dropout
-from bayesdrive.models import SteeringNet
-from bayesdrive.predictor import Predictor
-from bayesdrive.sampling import (
+from bayesdrive.mc.dropout import mc_dropout
+from bayesdrive.mc.sampling import (
     Layer,
     declared_layers,
     factored_applies,
@@ -37,6 +35,8 @@ from bayesdrive.sampling import (
     resolve_method,
     resolve_precision,
 )
+from bayesdrive.models import SteeringNet
+from bayesdrive.models.predictor import Predictor
 
 
 @dataclass(frozen=True)
@@ -182,7 +182,7 @@ def naive_samples(net: nn.Module, x: torch.Tensor, samples: int) -> torch.Tensor
 
 def load_net(ckpt: str | None, seed: int, dropout: str) -> nn.Module:
     if ckpt:
-        from bayesdrive.checkpoints import load_module
+        from bayesdrive.models.checkpoints import load_module
 
         return load_module(ckpt).net.eval()
     torch.manual_seed(seed)

@@ -24,7 +24,7 @@ from bench_mc import cpu_name, frames, interleaved
 from bayesdrive.config import SamplerConfig
 from bayesdrive.methods import Ensemble, Evidential, GaussianHead, MCDropout, Method, Mixture
 from bayesdrive.models import SteeringNet
-from bayesdrive.predictor import Predictor
+from bayesdrive.models.predictor import Predictor
 
 
 def predictors(samples: int, members: int, device: torch.device) -> dict[str, tuple[Predictor, int]]:

@@ -30,7 +30,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, open_dict
 
 import bayesdrive.config  # noqa: F401  (registers the schema)
-from bayesdrive.training import trainer_precision
+from bayesdrive.apps.train import trainer_precision
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 # A 400-frame world; a smaller step size than the default keeps the short runs finite (a diverged run's

@@ -5,7 +5,7 @@
     python benchmarks/gpu_check.py --cpu debug=fast     # the same code path on CPU (checks the script)
 
 It composes the real `train.py` config (trainer=gpu, bf16-mixed autocast for training, bf16 MC sampling),
-runs `bayesdrive.training.train` once, and prints one JSON line with the device, train and MC-evaluation
+runs `bayesdrive.apps.train.train` once, and prints one JSON line with the device, train and MC-evaluation
 throughput (frames/s, from CUDA-synchronised epoch timers) and the val/test metrics.
 """
 
@@ -26,7 +26,7 @@ from lightning.pytorch import Callback
 from omegaconf import open_dict
 
 import bayesdrive.config  # noqa: F401  (registers the config schema)
-from bayesdrive.training import train
+from bayesdrive.apps.train import train
 
 ROOT = Path(__file__).resolve().parents[1]
 GPU = ("trainer=gpu", "trainer.precision=bf16-mixed", "mc.precision=bf16")

@@ -1,7 +1,8 @@
 import pytest
 from omegaconf import OmegaConf
 
-from bayesdrive.config import ConfigError, validate
+from bayesdrive.config import validate
+from bayesdrive.errors import ConfigError
 
 
 @pytest.mark.parametrize("kind", ["element", "spatial", "gaussian", "gaussian_spatial", "none"])

@@ -17,8 +17,8 @@ from omegaconf import OmegaConf, open_dict
 
 import bayesdrive.config  # noqa: F401  (registers the schema the configs extend)
 from bayesdrive import distributed
+from bayesdrive.apps.train import trainer_precision
 from bayesdrive.distributed import HydraDDPStrategy, JobLauncher
-from bayesdrive.training import trainer_precision
 from conftest import hydra_compose
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from bayesdrive.training import train
+from bayesdrive.apps.train import train
 from conftest import compose_config
 
 AUGMENTED = (

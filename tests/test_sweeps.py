@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from hydra.errors import ConfigCompositionException
 
-from bayesdrive.config import ConfigError
-from bayesdrive.training import train
+from bayesdrive.apps.train import train
+from bayesdrive.errors import ConfigError
 from conftest import hydra_compose
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -18,21 +18,9 @@ from hydra.core.config_store import ConfigStore
 from hydra.errors import InstantiationException
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from bayesdrive.dropout import KINDS
+from bayesdrive.errors import ConfigError, check
+from bayesdrive.mc.dropout import KINDS
 from bayesdrive.metrics.recalibration import METHODS as RECALIBRATIONS
-
-
-class InputError(ValueError):
-    """Bad input (a config value, a data file): the apps print the message as one line and exit non-zero."""
-
-
-class ConfigError(InputError):
-    """A config value outside its allowed range; the message names the key."""
-
-
-def _check(ok: bool, key: str, allowed: str, value: object) -> None:
-    if not ok:
-        raise ConfigError(f"{key} must be {allowed}, got {value!r}")
 
 
 @dataclass
@@ -51,11 +39,11 @@ class DropoutConfig:
     warmup_steps: int = 250
 
     def __post_init__(self) -> None:
-        _check(self.kind in KINDS, "dropout.kind", f"one of {', '.join(KINDS)}", self.kind)
+        check(self.kind in KINDS, "dropout.kind", f"one of {', '.join(KINDS)}", self.kind)
         for layer in ("conv", "fc"):
             p = getattr(self.keep_prob, layer)
-            _check(0.0 < p <= 1.0, f"dropout.keep_prob.{layer}", "in (0, 1]", p)
-        _check(self.warmup_steps >= 0, "dropout.warmup_steps", ">= 0", self.warmup_steps)
+            check(0.0 < p <= 1.0, f"dropout.keep_prob.{layer}", "in (0, 1]", p)
+        check(self.warmup_steps >= 0, "dropout.warmup_steps", ">= 0", self.warmup_steps)
 
 
 @dataclass
@@ -71,14 +59,14 @@ class SamplerConfig:
 
     def __post_init__(self) -> None:
         for key in ("samples", "chunk"):
-            _check(getattr(self, key) >= 1, f"mc.{key}", ">= 1", getattr(self, key))
-        _check(
+            check(getattr(self, key) >= 1, f"mc.{key}", ">= 1", getattr(self, key))
+        check(
             self.precision in ("auto", "fp32", "bf16", "fp16"),
             "mc.precision",
             "one of auto, fp32, bf16, fp16",
             self.precision,
         )
-        _check(
+        check(
             self.method in ("auto", "batched", "factored"),
             "mc.method",
             "one of auto, batched, factored",
@@ -96,9 +84,9 @@ class MCConfig(SamplerConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _check(self.val_samples >= 1, "mc.val_samples", ">= 1", self.val_samples)
-        _check(self.tau_inv >= 0.0, "mc.tau_inv", ">= 0", self.tau_inv)
-        _check(
+        check(self.val_samples >= 1, "mc.val_samples", ">= 1", self.val_samples)
+        check(self.tau_inv >= 0.0, "mc.tau_inv", ">= 0", self.tau_inv)
+        check(
             self.recalibration in RECALIBRATIONS,
             "mc.recalibration",
             f"one of {', '.join(RECALIBRATIONS)}",
@@ -252,9 +240,9 @@ def check_sections(cfg: DictConfig, keys: Iterable[str]) -> None:
 
 
 def _check_common(cfg: DictConfig) -> None:
-    _check(cfg.seed >= 0, "seed", ">= 0", cfg.seed)
+    check(cfg.seed >= 0, "seed", ">= 0", cfg.seed)
     wandb_mode = OmegaConf.select(cfg, "logger.wandb.mode")
-    _check(
+    check(
         wandb_mode in (None, "online", "offline", "disabled"),
         "logger.wandb.mode",
         "online, offline, disabled or null (null: WANDB_MODE, else online with an API key)",
@@ -279,7 +267,7 @@ def validate(cfg: DictConfig) -> None:
     check_sections(cfg, ("dropout", "mc"))
     check_method(cfg)
     _check_common(cfg)
-    _check(
+    check(
         cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
         "mc.method",
         "auto or batched with per-element dropout (factored needs spatial)",
@@ -289,36 +277,36 @@ def validate(cfg: DictConfig) -> None:
 
 def validate_drive(cfg: DictConfig) -> None:
     """Range checks of `drive.py`'s schema'd sections."""
-    _check(cfg.task in DRIVE_TASKS, "task", f"one of {', '.join(DRIVE_TASKS)}", cfg.task)
+    check(cfg.task in DRIVE_TASKS, "task", f"one of {', '.join(DRIVE_TASKS)}", cfg.task)
     check_sections(cfg, ("mc",))
     _check_common(cfg)
     for key in ("departure_m", "abort_m", "half_width_m"):
-        _check(cfg.sim[key] > 0, f"sim.{key}", "> 0", cfg.sim[key])
-    _check(
+        check(cfg.sim[key] > 0, f"sim.{key}", "> 0", cfg.sim[key])
+    check(
         cfg.control.uncertainty in UNCERTAINTIES,
         "control.uncertainty",
         f"one of {', '.join(UNCERTAINTIES)}",
         cfg.control.uncertainty,
     )
     inter = cfg.control.intervention
-    _check(0 <= inter.threshold <= 1, "control.intervention.threshold", "in [0, 1]", inter.threshold)
-    _check(inter.steps >= 0, "control.intervention.steps", ">= 0", inter.steps)
+    check(0 <= inter.threshold <= 1, "control.intervention.threshold", "in [0, 1]", inter.threshold)
+    check(inter.steps >= 0, "control.intervention.steps", ">= 0", inter.steps)
     every = cfg.output.animation_every
-    _check(every >= 1, "output.animation_every", ">= 1", every)
+    check(every >= 1, "output.animation_every", ">= 1", every)
 
 
 def validate_evaluate(cfg: DictConfig) -> None:
     """Range checks of `evaluate.py`'s schema'd sections."""
-    _check(cfg.split in ("val", "test", "all"), "split", "val, test or all", cfg.split)
+    check(cfg.split in ("val", "test", "all"), "split", "val, test or all", cfg.split)
     if cfg.split == "all" and cfg.get("data") is None:
         raise ConfigError(
             "split=all needs data=<source> data.root=<logs> (the checkpoint's own logs hold its training)"
         )
-    _check(cfg.preprocess in ("checkpoint", "data"), "preprocess", "checkpoint or data", cfg.preprocess)
+    check(cfg.preprocess in ("checkpoint", "data"), "preprocess", "checkpoint or data", cfg.preprocess)
     check_sections(cfg, ("mc",))
-    _check(cfg.mc.block >= 1, "mc.block", ">= 1", cfg.mc.block)
-    _check(all(t >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
-    _check(all(k >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))
+    check(cfg.mc.block >= 1, "mc.block", ">= 1", cfg.mc.block)
+    check(all(t >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
+    check(all(k >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))
     _check_common(cfg)
 
 

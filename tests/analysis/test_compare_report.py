@@ -14,7 +14,7 @@ from planted import plant_sweep, write_job
 from bayesdrive.analysis.__main__ import main
 from bayesdrive.analysis.claims import Claim
 from bayesdrive.analysis.compare import compare
-from bayesdrive.config import ConfigError
+from bayesdrive.errors import ConfigError
 
 FAST = Claim(
     "spatial converges faster",

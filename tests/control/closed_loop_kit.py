@@ -13,7 +13,7 @@ from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
 from bayesdrive.data.vehicle import Vehicle
 from bayesdrive.metrics.recalibration import Recalibration
-from bayesdrive.predictor import Predictor
+from bayesdrive.models.predictor import Predictor
 
 ROAD_SEED = 3  # a road that curves both ways in its first 200 m
 

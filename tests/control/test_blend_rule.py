@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from bayesdrive.config import ConfigError
 from bayesdrive.control import ShareRule, blend, human_share
+from bayesdrive.errors import ConfigError
 
 
 def test_share_is_kappa_times_variance_clipped():

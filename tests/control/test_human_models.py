@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from bayesdrive.config import ConfigError
 from bayesdrive.control import LaneFeedback, SimulatedHuman
 from bayesdrive.control.metrics import count_runs
+from bayesdrive.errors import ConfigError
 
 IDEAL = np.sin(np.linspace(0.0, 20.0, 2000)) * 0.01
 

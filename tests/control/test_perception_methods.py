@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from bayesdrive.config import ConfigError
 from bayesdrive.control.perception import NetworkPerception
+from bayesdrive.errors import ConfigError
 from bayesdrive.methods import Evidential
 from bayesdrive.models import SteeringModule, SteeringNet
 

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from logfixtures import load_log, write_sim_log
 
-from bayesdrive.data import DataError, DrivingDataModule, LogSource, Vehicle
+from bayesdrive.data import DrivingDataModule, LogSource, Vehicle
 from bayesdrive.data.preprocess import Preprocess
 from bayesdrive.data.readers import UdacitySim
 from bayesdrive.data.splits import SplitSpec
+from bayesdrive.errors import DataError
 
 
 def sim(root) -> UdacitySim:
@@ -123,7 +124,7 @@ def test_missing_root_is_a_clear_error(tmp_path) -> None:
 
 
 def test_a_data_error_is_input_not_config() -> None:
-    from bayesdrive.config import ConfigError, InputError
+    from bayesdrive.errors import ConfigError, InputError
 
     assert issubclass(DataError, InputError) and not issubclass(DataError, ConfigError)
     assert issubclass(ConfigError, InputError)

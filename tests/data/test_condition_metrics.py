@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
+from bayesdrive.apps.train import train
 from bayesdrive.metrics import split_metrics
 from bayesdrive.metrics.conditions import auroc, condition_metrics, metric_names, ood_summary
-from bayesdrive.training import train
 
 
 def test_auroc_known_values() -> None:

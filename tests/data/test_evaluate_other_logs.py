@@ -9,9 +9,9 @@ import pytest
 from logfixtures import write_ch2_evaluation
 from test_train_on_logs import SHORT
 
-from bayesdrive import evaluation
-from bayesdrive.config import ConfigError
-from bayesdrive.training import train
+from bayesdrive.apps import evaluate as evaluation
+from bayesdrive.apps.train import train
+from bayesdrive.errors import ConfigError
 from conftest import compose_config
 
 CROP = ("data.source.preprocess.crop_top=12", "data.source.preprocess.crop_bottom=4")

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from logfixtures import shared_sample, write_ch2_evaluation, write_sim_log
 
-from bayesdrive.data import DataError, build_datamodule
-from bayesdrive.training import train
+from bayesdrive.apps.train import train
+from bayesdrive.data import build_datamodule
+from bayesdrive.errors import DataError
 
 ROOT = Path(__file__).resolve().parents[2]
 # A short job: one epoch, few MC samples (debug=fast shrinks the synthetic world only).

@@ -6,7 +6,7 @@ import pytest
 import torch
 from torch import nn
 
-from bayesdrive.config import ConfigError
+from bayesdrive.errors import ConfigError
 from bayesdrive.methods import Ensemble, EnsembleNet, GaussianHead, MCDropout
 from bayesdrive.methods.gaussian_head import log_variance
 from bayesdrive.models import SteeringNet

@@ -4,12 +4,12 @@ method, export every one but the ensemble."""
 import pytest
 import torch
 
-from bayesdrive import evaluation
-from bayesdrive.checkpoints import load_predictor
-from bayesdrive.config import ConfigError
-from bayesdrive.export import export_model
+from bayesdrive.apps import evaluate as evaluation
+from bayesdrive.apps.export import export_model
+from bayesdrive.apps.train import train
+from bayesdrive.errors import ConfigError
 from bayesdrive.methods import Ensemble, Mixture
-from bayesdrive.training import train
+from bayesdrive.models.checkpoints import load_predictor
 from conftest import compose_config
 
 CASES = [

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bayesdrive.config import ConfigError, validate
+from bayesdrive.apps.train import train
+from bayesdrive.config import validate
+from bayesdrive.errors import ConfigError
 from bayesdrive.metrics.registry import SUMMARY
-from bayesdrive.training import train
 
 ROOT = Path(__file__).resolve().parents[2]
 METHODS = ("mc_dropout", "gaussian_head", "evidential", "mixture", "ensemble")

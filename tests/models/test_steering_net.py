@@ -1,7 +1,7 @@
 import torch
 from torch import nn
 
-from bayesdrive.dropout import BernoulliDropout, SpatialBernoulliDropout
+from bayesdrive.mc.dropout import BernoulliDropout, SpatialBernoulliDropout
 from bayesdrive.models import SteeringNet
 
 

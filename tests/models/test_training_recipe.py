@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from bayesdrive.checkpoints import load_module
-from bayesdrive.dropout import stochastic_layers
+from bayesdrive.apps.train import train, trainer_precision
+from bayesdrive.mc.dropout import stochastic_layers
+from bayesdrive.mc.sampling import resolve_precision
+from bayesdrive.models.checkpoints import load_module
 from bayesdrive.models.schedules import warmup_cosine
-from bayesdrive.sampling import resolve_precision
-from bayesdrive.training import train, trainer_precision
 
 
 class Probe(pl.Callback):

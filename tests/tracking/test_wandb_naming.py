@@ -73,7 +73,8 @@ def test_bad_mode_names_the_key(tmp_path: Path) -> None:
 
 
 def test_config_check_names_the_mode_key(make_config) -> None:
-    from bayesdrive.config import ConfigError, validate
+    from bayesdrive.config import validate
+    from bayesdrive.errors import ConfigError
 
     with pytest.raises(ConfigError, match="logger.wandb.mode must be online, offline, disabled or null"):
         validate(make_config("logger=wandb", "logger.wandb.mode=sometimes"))

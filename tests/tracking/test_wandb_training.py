@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from bayesdrive.analysis.__main__ import main as analysis_main
+from bayesdrive.apps.train import train
 from bayesdrive.tracking import offline_runs, read_offline_run
-from bayesdrive.training import train
 from conftest import TINY, compose_config
 
 ROOT = Path(__file__).resolve().parents[2]

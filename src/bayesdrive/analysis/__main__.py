@@ -11,7 +11,7 @@ from bayesdrive.analysis.claims import PAPER_CLAIMS, load_claims
 from bayesdrive.analysis.compare import METRICS, compare
 from bayesdrive.analysis.ensemble import ensembles
 from bayesdrive.analysis.report import summary_paragraph, write_report
-from bayesdrive.config import InputError
+from bayesdrive.errors import InputError
 
 
 def parser() -> argparse.ArgumentParser:

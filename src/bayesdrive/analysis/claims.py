@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from bayesdrive.analysis import stats
-from bayesdrive.config import ConfigError
+from bayesdrive.errors import ConfigError
 from bayesdrive.metrics.registry import METRICS, metric
 
 if TYPE_CHECKING:

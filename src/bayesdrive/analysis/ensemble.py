@@ -30,10 +30,10 @@ from bayesdrive.analysis.jobs import (
     group_label,
     load_jobs,
 )
-from bayesdrive.config import ConfigError
+from bayesdrive.errors import ConfigError
 from bayesdrive.metrics import split_curves
 from bayesdrive.metrics.recalibration import Recalibration
-from bayesdrive.predictor import moments
+from bayesdrive.models.predictor import moments
 from bayesdrive.records import atomic_write, atomic_write_json
 
 SPLITS = ("val", "test")

@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 from omegaconf import OmegaConf
 
-from bayesdrive.config import ConfigError
+from bayesdrive.errors import ConfigError
 from bayesdrive.progress import planned_jobs, read_progress
 from bayesdrive.records import UNHASHED_KEYS
 

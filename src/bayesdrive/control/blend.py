@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bayesdrive.config import ConfigError
+from bayesdrive.errors import ConfigError
 
 SHARE_MODES = ("variance", "sigma", "smooth")
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from bayesdrive.config import ConfigError
+from bayesdrive.errors import ConfigError
 
 
 @dataclass(frozen=True)

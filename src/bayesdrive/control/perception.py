@@ -16,9 +16,9 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from bayesdrive.config import ConfigError
 from bayesdrive.data.preprocess import to_color
-from bayesdrive.predictor import Predictor
+from bayesdrive.errors import ConfigError
+from bayesdrive.models.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
 

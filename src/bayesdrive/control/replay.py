@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig
 
-from bayesdrive.config import ConfigError
 from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.perception import Perception
@@ -25,6 +24,7 @@ from bayesdrive.control.recorded import frame_dt, kappa_rows, track_drives
 from bayesdrive.data.conditions import condition_names
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.frames import FrameSet
+from bayesdrive.errors import ConfigError
 from bayesdrive.records import atomic_write_json, job_record
 from bayesdrive.seeding import derived_seed
 from bayesdrive.tracking.jobs import log_job

@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bayesdrive.config import ConfigError
 from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman
 from bayesdrive.control.perception import Perception
 from bayesdrive.control.world import Bicycle, CarCamera, CarState, Road, parse_condition
+from bayesdrive.errors import ConfigError
 
 TRACE_KEYS = (
     "t",

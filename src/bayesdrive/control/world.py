@@ -16,10 +16,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from bayesdrive.config import ConfigError
 from bayesdrive.data.conditions import parse_condition
 from bayesdrive.data.synthetic import ARC_STEP_M, Camera, curvature_profile, render_frame, road_lateral
 from bayesdrive.data.vehicle import Vehicle
+from bayesdrive.errors import ConfigError
 
 
 @dataclass(frozen=True)

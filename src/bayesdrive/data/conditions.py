@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
-from bayesdrive.config import ConfigError
+from bayesdrive.errors import ConfigError
 
 ROADS = ("rural", "highway", "unmarked")
 TIMES = ("day", "dusk", "night")

@@ -16,7 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader, Dataset, Sampler
 
 from bayesdrive.data.augment import Augment
-from bayesdrive.data.frames import SPLITS, DataError, FrameSet
+from bayesdrive.data.frames import SPLITS, FrameSet
 from bayesdrive.data.labels import (
     inverse_density_weights,
     label_histograms,
@@ -24,6 +24,7 @@ from bayesdrive.data.labels import (
     smoothed_training_labels,
 )
 from bayesdrive.data.preprocess import to_color
+from bayesdrive.errors import DataError
 from bayesdrive.seeding import derived_seed
 
 log = logging.getLogger(__name__)

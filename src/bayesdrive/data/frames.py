@@ -6,13 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bayesdrive.config import InputError
-
 SPLITS = ("train", "val", "test")
-
-
-class DataError(InputError):
-    """Unusable input data (file, row and reason in the message); entry points print it as one line."""
 
 
 @dataclass

@@ -20,11 +20,12 @@ from PIL import Image
 from rich.progress import track
 
 from bayesdrive.data.cache import cached_arrays
-from bayesdrive.data.frames import DataError, FrameSet
+from bayesdrive.data.frames import FrameSet
 from bayesdrive.data.preprocess import BadFrame, Preprocess
 from bayesdrive.data.readers import H5_SEP, LogTable
 from bayesdrive.data.splits import SplitSpec, assign_splits
 from bayesdrive.data.vehicle import Vehicle
+from bayesdrive.errors import DataError
 
 log = logging.getLogger(__name__)
 DECODER_VERSION = 1

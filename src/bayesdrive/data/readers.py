@@ -15,8 +15,8 @@ from pathlib import Path, PureWindowsPath
 import numpy as np
 import pandas as pd
 
-from bayesdrive.data.frames import DataError
 from bayesdrive.data.vehicle import LABEL_KINDS
+from bayesdrive.errors import DataError
 
 H5_SEP = "::"  # an image ref `<file.h5>::<dataset>::<index>` names one frame inside an HDF5 file
 

@@ -12,8 +12,6 @@ from dataclasses import dataclass, field
 import torch
 from torch import nn
 
-from bayesdrive.config import ConfigError
-
 
 def tensor_moments(samples: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean and population variance (1/T) over the passes (dim 0); TorchScript compiles it for export."""
@@ -31,12 +29,6 @@ class Predictive:
     mean: torch.Tensor
     var: torch.Tensor
     parts: dict[str, torch.Tensor] = field(default_factory=dict)
-
-
-def check(ok: bool, key: str, allowed: str, value: object) -> None:
-    """A method's config check: one line naming its `method.` key."""
-    if not ok:
-        raise ConfigError(f"method.{key} must be {allowed}, got {value!r}")
 
 
 class Method:

@@ -16,8 +16,9 @@ import copy
 import torch
 from torch import nn
 
-from bayesdrive.dropout import stochastic_layers
-from bayesdrive.methods.base import Method, Predictive, check
+from bayesdrive.errors import check
+from bayesdrive.mc.dropout import stochastic_layers
+from bayesdrive.methods.base import Method, Predictive
 from bayesdrive.methods.mc_dropout import MCDropout
 
 
@@ -96,7 +97,7 @@ class Ensemble(Method):
     exportable = False  # EnsembleNet's batched members are not declared blocks of the sampler
 
     def __init__(self, members: int = 5, head: Method | None = None) -> None:
-        check(members >= 2, "members", ">= 2 (one member is not an ensemble)", members)
+        check(members >= 2, "method.members", ">= 2 (one member is not an ensemble)", members)
         self.members, self.head = int(members), head or MCDropout()
         self.outputs, self.parts = self.head.outputs, self.head.parts
 

@@ -13,7 +13,8 @@ import math
 import torch
 import torch.nn.functional as F
 
-from bayesdrive.methods.base import Method, Predictive, check, tensor_moments
+from bayesdrive.errors import check
+from bayesdrive.methods.base import Method, Predictive, tensor_moments
 
 EPS = 1e-6
 
@@ -52,7 +53,7 @@ class Evidential(Method):
     parts = ("aleatoric_var", "epistemic_var")
 
     def __init__(self, lam: float = 0.01) -> None:
-        check(lam > 0.0, "lam", "> 0 (the evidence regulariser's weight)", lam)
+        check(lam > 0.0, "method.lam", "> 0 (the evidence regulariser's weight)", lam)
         self.lam = float(lam)
 
     def loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:

@@ -12,7 +12,8 @@ import math
 import torch
 import torch.nn.functional as F
 
-from bayesdrive.methods.base import Method, Predictive, check, tensor_moments
+from bayesdrive.errors import check
+from bayesdrive.methods.base import Method, Predictive, tensor_moments
 
 # Log-variance bounds in label scale (labels have RMS 1): below, a floor that keeps exp() finite; above, a
 # smooth ceiling at std e^2 = 7.4 label RMS. Unbounded, the dropout noise on the hidden layers makes a few
@@ -50,7 +51,7 @@ class GaussianHead(Method):
     parts = ("aleatoric_var", "epistemic_var")
 
     def __init__(self, beta: float = 0.0) -> None:
-        check(0.0 <= beta <= 1.0, "beta", "in [0, 1]", beta)
+        check(0.0 <= beta <= 1.0, "method.beta", "in [0, 1]", beta)
         self.beta = float(beta)
 
     def loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:

@@ -16,7 +16,8 @@ import math
 
 import torch
 
-from bayesdrive.methods.base import Method, Predictive, check, tensor_moments
+from bayesdrive.errors import check
+from bayesdrive.methods.base import Method, Predictive, tensor_moments
 from bayesdrive.methods.gaussian_head import beta_weighted, log_variance
 
 
@@ -36,9 +37,9 @@ class Mixture(Method):
     parts = ("aleatoric_var", "epistemic_var", "weight_spread", "multimodal_fraction")
 
     def __init__(self, components: int = 3, threshold: float = 0.2, beta: float = 0.0) -> None:
-        check(components >= 1, "components", ">= 1", components)
-        check(0.0 < threshold <= 0.5, "threshold", "in (0, 0.5]", threshold)
-        check(0.0 <= beta <= 1.0, "beta", "in [0, 1]", beta)
+        check(components >= 1, "method.components", ">= 1", components)
+        check(0.0 < threshold <= 0.5, "method.threshold", "in (0, 0.5]", threshold)
+        check(0.0 <= beta <= 1.0, "method.beta", "in [0, 1]", beta)
         self.components, self.threshold, self.beta = int(components), float(threshold), float(beta)
         self.outputs = 3 * self.components
 

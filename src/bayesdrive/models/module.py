@@ -14,12 +14,12 @@ from torch import nn
 from torchmetrics import MeanMetric
 
 from bayesdrive.config import MCConfig
-from bayesdrive.dropout import stochastic_layers
+from bayesdrive.mc.dropout import stochastic_layers
+from bayesdrive.mc.sampling import forget_weights
 from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics import PredictionGatherer, baseline_rmse, split_curves
 from bayesdrive.metrics.recalibration import METHODS, Recalibration, fit_recalibration
-from bayesdrive.predictor import Predictor
-from bayesdrive.sampling import forget_weights
+from bayesdrive.models.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
 Batch = tuple[torch.Tensor, torch.Tensor, torch.Tensor]

@@ -7,8 +7,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from bayesdrive.dropout import make_dropout, stochastic_layers
-from bayesdrive.sampling import Layer, noise_of
+from bayesdrive.mc.dropout import make_dropout, stochastic_layers
+from bayesdrive.mc.sampling import Layer, noise_of
 
 
 def _conv_out(size: int, kernel: int, stride: int) -> int:

@@ -6,7 +6,7 @@ batch, block), so the first t samples of any draw are the same whatever T_max wa
 be cached (keyed by checkpoint content, data, split, seed and sampler settings) and later extended.
 
 `draws` holds the draw and its cache, `curves` the metrics over T and kappa, `outputs` the files;
-checkpoint discovery is `bayesdrive.checkpoints.find_checkpoints`.
+checkpoint discovery is `bayesdrive.models.checkpoints.find_checkpoints`.
 """
 
 from __future__ import annotations
@@ -17,14 +17,20 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from bayesdrive.checkpoints import find_checkpoints, job_dir_of, load_module
+from bayesdrive.apps.evaluate.curves import human_commands, kappa_curve, novelty, prefix_metrics, t_grid
+from bayesdrive.apps.evaluate.draws import (
+    Draw,
+    cached_draw,
+    check_frames_feed,
+    checkpoint_data,
+    other_logs_data,
+)
+from bayesdrive.apps.evaluate.outputs import write_outputs
 from bayesdrive.config import SamplerConfig, validate_evaluate
 from bayesdrive.control.humans import build_human
 from bayesdrive.data.datamodule import build_datamodule
-from bayesdrive.evaluation.curves import human_commands, kappa_curve, novelty, prefix_metrics, t_grid
-from bayesdrive.evaluation.draws import Draw, cached_draw, check_frames_feed, checkpoint_data, other_logs_data
-from bayesdrive.evaluation.outputs import write_outputs
-from bayesdrive.predictor import Predictor
+from bayesdrive.models.checkpoints import find_checkpoints, job_dir_of, load_module
+from bayesdrive.models.predictor import Predictor
 
 __all__ = ["evaluate", "evaluate_checkpoint", "find_checkpoints", "write_outputs"]
 

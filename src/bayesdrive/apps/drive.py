@@ -17,7 +17,7 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from bayesdrive.config import ConfigError, SamplerConfig, validate_drive
+from bayesdrive.config import SamplerConfig, validate_drive
 from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman, build_human
 from bayesdrive.control.metrics import by_condition, episode_metrics
@@ -26,6 +26,7 @@ from bayesdrive.control.plots import animation, trajectory_plot
 from bayesdrive.control.replay import replay_job
 from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
+from bayesdrive.errors import ConfigError
 from bayesdrive.records import atomic_write_json, job_record
 from bayesdrive.tracking.jobs import log_job
 
@@ -41,7 +42,7 @@ def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
             label_scale=float(cfg.perception.oracle.label_scale),
         )
         return oracle, tuple(int(v) for v in cfg.sim.image_size)  # type: ignore[return-value]
-    from bayesdrive.checkpoints import checkpoint_config, load_predictor
+    from bayesdrive.models.checkpoints import checkpoint_config, load_predictor
 
     path = Path(str(cfg.ckpt))
     if not path.is_file():

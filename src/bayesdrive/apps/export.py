@@ -19,13 +19,13 @@ import torch
 from omegaconf import DictConfig
 from torch import nn
 
-from bayesdrive.checkpoints import load_predictor
-from bayesdrive.config import ConfigError
+from bayesdrive.errors import ConfigError
+from bayesdrive.mc.sampling import declared_layers, factored_applies, prepared_weights, sampled_forward
 from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics.recalibration import scaled_variance
-from bayesdrive.predictor import Predictor
+from bayesdrive.models.checkpoints import load_predictor
+from bayesdrive.models.predictor import Predictor
 from bayesdrive.records import atomic_path
-from bayesdrive.sampling import declared_layers, factored_applies, prepared_weights, sampled_forward
 
 FORMATS = ("onnx", "torchscript")
 SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}

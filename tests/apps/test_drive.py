@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from bayesdrive.config import ConfigError
-from bayesdrive.control.driving import drive
+from bayesdrive.apps.drive import drive
 from bayesdrive.control.tradeoff import AVERAGED, write_tradeoff
+from bayesdrive.errors import ConfigError
 from conftest import ROOT, compose_config  # tests/conftest.py
 
 SHORT = ("sim.duration_s=3", "sim.image_size=[33,100]", "output.animation_every=5")
@@ -188,7 +188,7 @@ def test_frame_tags_become_schedule_condition_names():
 
 @pytest.mark.slow
 def test_trained_checkpoint_drives_and_replays(tmp_path, make_config):
-    from bayesdrive.training import train
+    from bayesdrive.apps.train import train
 
     record = train(make_config("callbacks=model_checkpoint", output_dir=tmp_path / "train"))
     ckpt = record["checkpoint"]

@@ -10,10 +10,11 @@ import hydra
 import torch
 from omegaconf import OmegaConf
 
-from bayesdrive.config import ConfigError, SamplerConfig
+from bayesdrive.config import SamplerConfig
+from bayesdrive.errors import ConfigError
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
-from bayesdrive.predictor import Predictor
+from bayesdrive.models.predictor import Predictor
 from bayesdrive.records import atomic_write, read_record
 
 

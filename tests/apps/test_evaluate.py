@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from omegaconf import DictConfig
 
-from bayesdrive import evaluation
-from bayesdrive.config import ConfigError
-from bayesdrive.evaluation import draws
-from bayesdrive.training import train
+from bayesdrive.apps import evaluate as evaluation
+from bayesdrive.apps.evaluate import draws
+from bayesdrive.apps.train import train
+from bayesdrive.errors import ConfigError
 from conftest import compose_config
 
 

@@ -7,12 +7,12 @@ from typing import Any
 
 import numpy as np
 
+from bayesdrive.apps.evaluate.draws import Draw
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.recorded import kappa_rows, rmse, track_drives
-from bayesdrive.evaluation.draws import Draw
 from bayesdrive.metrics import split_metrics
 from bayesdrive.metrics.conditions import ood_summary
-from bayesdrive.predictor import Predictor
+from bayesdrive.models.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
 

@@ -31,7 +31,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from bayesdrive.dropout import StochasticDropout, mc_dropout
+from bayesdrive.mc.dropout import StochasticDropout, mc_dropout
 
 log = logging.getLogger(__name__)
 METHODS = ("auto", "batched", "factored")

@@ -1,7 +1,7 @@
 import torch
 
-from bayesdrive.checkpoints import checkpoint_config, load_module
-from bayesdrive.training import train
+from bayesdrive.apps.train import train
+from bayesdrive.models.checkpoints import checkpoint_config, load_module
 
 
 def test_a_checkpoint_rebuilds_the_trained_module(make_config, tmp_path) -> None:

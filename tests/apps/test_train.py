@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bayesdrive.training import train
+from bayesdrive.apps.train import train
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SECTIONS = ("status", "seed", "config_hash", "version", "dropout", "val", "test", "baselines", "convergence")
 
 

@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from bayesdrive.dropout import (
+from bayesdrive.mc.dropout import (
     BernoulliDropout,
     GaussianDropout,
     SpatialBernoulliDropout,

@@ -17,16 +17,16 @@ import torch
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
-from bayesdrive.checkpoints import store_recalibration
+from bayesdrive.apps.summary import print_summary
 from bayesdrive.config import validate
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.report import data_sections
 from bayesdrive.distributed import is_rank_zero
+from bayesdrive.mc.sampling import resolve_precision
 from bayesdrive.metrics import convergence_summary
 from bayesdrive.models import SteeringModule
+from bayesdrive.models.checkpoints import store_recalibration
 from bayesdrive.records import atomic_write_json, job_record
-from bayesdrive.sampling import resolve_precision
-from bayesdrive.summary import print_summary
 from bayesdrive.tracking import finish_runs
 
 log = logging.getLogger(__name__)

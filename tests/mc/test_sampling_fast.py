@@ -7,10 +7,11 @@ import torch
 from omegaconf import OmegaConf
 from torch import nn
 
-from bayesdrive.config import ConfigError, validate
-from bayesdrive.dropout import KINDS, mc_dropout, stochastic_layers
+from bayesdrive.config import validate
+from bayesdrive.errors import ConfigError
+from bayesdrive.mc.dropout import KINDS, mc_dropout, stochastic_layers
+from bayesdrive.mc.sampling import forget_weights, mc_samples, resolve_method
 from bayesdrive.models import SteeringNet
-from bayesdrive.sampling import forget_weights, mc_samples, resolve_method
 
 SHAPE = (3, 53, 64)  # the smallest frame the 5-conv stack accepts, to keep the tests quick
 
@@ -121,7 +122,7 @@ def test_an_explicit_method_that_cannot_run_is_a_one_line_error(method: str) -> 
 
 def test_auto_falls_back_to_the_generic_path_and_says_so_once(caplog) -> None:
     net = Undeclared(make_net())
-    with caplog.at_level("INFO", logger="bayesdrive.sampling"):
+    with caplog.at_level("INFO", logger="bayesdrive.mc.sampling"):
         for _ in range(3):
             assert mc_samples(net, frames(1), 2).shape == (2, 1)
     said = [r for r in caplog.records if "declares no blocks" in r.getMessage()]

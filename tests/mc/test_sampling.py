@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 import torch
 
+from bayesdrive.mc.sampling import mc_samples
 from bayesdrive.metrics.recalibration import Recalibration, fit_tau_inv
 from bayesdrive.models import SteeringNet
-from bayesdrive.predictor import Predictor, moments
-from bayesdrive.sampling import mc_samples
+from bayesdrive.models.predictor import Predictor, moments
 
 
 def _net(kind: str = "element") -> SteeringNet:

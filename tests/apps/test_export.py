@@ -13,14 +13,14 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 import bayesdrive.config  # noqa: F401  (registers the train schema the composed config needs)
-from bayesdrive.checkpoints import load_predictor
-from bayesdrive.config import ConfigError
-from bayesdrive.export import export, export_checkpoint, export_model
+from bayesdrive.apps.export import export, export_checkpoint, export_model
+from bayesdrive.errors import ConfigError
+from bayesdrive.mc.sampling import mc_samples
 from bayesdrive.metrics.recalibration import Recalibration
-from bayesdrive.sampling import mc_samples
+from bayesdrive.models.checkpoints import load_predictor
 from conftest import compose_config
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SMALL = ("data.image_shape=[3,53,64]", "model.net.conv_channels=[4,4,4,4,4]", "model.net.fc_widths=[16,8]")
 
 

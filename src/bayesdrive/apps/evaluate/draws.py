@@ -20,13 +20,13 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from bayesdrive.config import ConfigError
 from bayesdrive.data.cache import growing_array
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.logsource import LogSource, decode
 from bayesdrive.data.preprocess import BadFrame
+from bayesdrive.errors import ConfigError
 from bayesdrive.models import SteeringModule
-from bayesdrive.predictor import Predictor
+from bayesdrive.models.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
 SAMPLES_VERSION = 2  # 2: raw outputs per pass (was: curvature samples)

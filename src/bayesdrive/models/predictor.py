@@ -17,9 +17,9 @@ import torch
 from torch import nn
 
 from bayesdrive.config import SamplerConfig
+from bayesdrive.mc.sampling import mc_samples
 from bayesdrive.methods import MCDropout, Method, Predictive, tensor_moments
 from bayesdrive.metrics.recalibration import Recalibration
-from bayesdrive.sampling import mc_samples
 
 Array = TypeVar("Array", torch.Tensor, np.ndarray)
 
