@@ -6,6 +6,7 @@ import hydra
 from omegaconf import DictConfig
 
 from bayesdrive.apps.drive import drive
+from bayesdrive.config import exit_on_renamed
 from bayesdrive.console import quiet_dependencies
 from bayesdrive.errors import InputError
 
@@ -21,4 +22,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    exit_on_renamed(sys.argv[1:])
     main()

@@ -10,6 +10,7 @@ import hydra
 from omegaconf import DictConfig
 
 from bayesdrive.apps.evaluate import evaluate, write_outputs
+from bayesdrive.config import exit_on_renamed
 from bayesdrive.console import quiet_dependencies
 from bayesdrive.errors import InputError
 
@@ -35,4 +36,5 @@ def main(cfg: DictConfig) -> float | None:
 
 
 if __name__ == "__main__":
+    exit_on_renamed(sys.argv[1:])
     main()

@@ -11,6 +11,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from bayesdrive.apps.train import metric_value, train
+from bayesdrive.config import exit_on_renamed
 from bayesdrive.console import quiet_dependencies
 from bayesdrive.distributed import remember_entry
 from bayesdrive.errors import InputError
@@ -42,4 +43,5 @@ def main(cfg: DictConfig) -> float | None:
 
 if __name__ == "__main__":
     remember_entry(__file__)  # DDP child ranks re-run this app (bayesdrive.distributed)
+    exit_on_renamed(sys.argv[1:])
     main()

@@ -32,7 +32,7 @@ from bayesdrive.mc.sampling import (
     declared_layers,
     factored_applies,
     mc_samples,
-    resolve_method,
+    resolve_algorithm,
     resolve_precision,
 )
 from bayesdrive.models import SteeringNet
@@ -42,7 +42,7 @@ from bayesdrive.models.predictor import Predictor
 @dataclass(frozen=True)
 class Variant:
     name: str
-    method: str  # naive | batched | factored
+    algorithm: str  # naive | batched | factored
     precision: str = "fp32"
     channels_last: bool = False
     compile: bool = False
@@ -54,10 +54,10 @@ def production_variant(net: nn.Module, device: torch.device) -> Variant:
     mc = SamplerConfig()
     dtype = resolve_precision(mc.precision, device)
     precision = {torch.bfloat16: "bf16", torch.float16: "fp16"}.get(dtype, "fp32")  # type: ignore[arg-type]
-    method = resolve_method(mc.method, net)
+    algorithm = resolve_algorithm(mc.algorithm, net)
     cl = " cl" if mc.channels_last else ""
-    name = f"predictor ({method} {precision}{cl})"
-    return Variant(name, method, precision, mc.channels_last, production=True)
+    name = f"predictor ({algorithm} {precision}{cl})"
+    return Variant(name, algorithm, precision, mc.channels_last, production=True)
 
 
 def variants(low: str, compile: bool) -> list[Variant]:
@@ -99,9 +99,9 @@ def layer_flops(layers: list[Layer], hw: tuple[int, int]) -> list[float]:
 def variant_flops(v: Variant, layers: list[Layer], hw: tuple[int, int], samples: int) -> float:
     """FLOPs per frame that the variant actually executes for T passes."""
     f = layer_flops(layers, hw)
-    if v.method == "naive":
+    if v.algorithm == "naive":
         return samples * sum(f)
-    if v.method == "batched":
+    if v.algorithm == "batched":
         return f[0] + samples * sum(f[1:])
     kh, kw = layers[1].op.kernel_size
     mix = f[1] / (kh * kw)  # the (T x Cin) @ (Cin x H*W*O) mask-weighted sum of the partials
@@ -239,14 +239,16 @@ def cell(
     """One (T, batch) cell: every variant and both matmul peaks timed in interleaved rounds."""
     x = frames(batch, device)
     torch.manual_seed(args.seed + 1)  # one fp32 reference per cell: every variant re-seeds for its masks
-    ref = mc_samples(net, x, samples, chunk=args.chunk, precision="fp32", method="batched")
+    ref = mc_samples(
+        net, x, samples, chunk=args.chunk, precision="fp32", channels_last=False, algorithm="batched"
+    )
     large = batch * samples > 1000  # long calls: fewer rounds, no warm-up (except to compile)
     fns: dict[str, Callable[[], object]] = {f"peak {k}": fn for k, (fn, _) in peaks.items()}
     convs = [layer for layer in layers if isinstance(layer.op, nn.Conv2d)]
-    chosen = [v for v in variants(low, args.compile) if v.method != "factored" or factored_applies(convs)]
+    chosen = [v for v in variants(low, args.compile) if v.algorithm != "factored" or factored_applies(convs)]
     chosen.append(production_variant(net, device))
     for v in chosen:
-        if v.method == "naive":
+        if v.algorithm == "naive":
             fns[v.name] = lambda: naive_samples(net, x, samples)
         elif v.production:
             predictor = Predictor(net, mc=SamplerConfig(samples=samples, chunk=args.chunk))
@@ -256,7 +258,7 @@ def cell(
                 chunk=args.chunk,
                 precision=v.precision,
                 channels_last=v.channels_last,
-                method=v.method,
+                algorithm=v.algorithm,
                 compile=v.compile,
             )
             fns[v.name] = lambda kw=kw: mc_samples(net, x, samples, **kw)
@@ -278,7 +280,7 @@ def cell(
         is_ref = v == Variant("batched fp32", "batched")
         acc = "reference" if is_ref else "-"
         sigma_rel = 0.0 if is_ref else float("nan")
-        if v.method != "naive" and not is_ref:
+        if v.algorithm != "naive" and not is_ref:
             torch.manual_seed(args.seed + 1)
             mean_rel, sigma_rel = deviation(ref, fns[v.name]())
             acc = f"{mean_rel:9.2e} {sigma_rel:9.2e}"
@@ -296,7 +298,7 @@ def cell(
 
 def summary(results: list) -> None:
     """The target check: T=50, batch 1: >= 30 frames/s and >= 10x naive with sigma within 2%."""
-    ok = [r for r in results if r[1] == 50 and r[2] == 1 and r[0].method != "naive" and r[5] <= 0.02]
+    ok = [r for r in results if r[1] == 50 and r[2] == 1 and r[0].algorithm != "naive" and r[5] <= 0.02]
     if not ok:
         return
     best = max(ok, key=lambda r: r[3])

@@ -1,5 +1,7 @@
 # Main config of `python export.py ckpt=... format=onnx`: the MC-dropout predictor as one file for the car.
+# Schema and range checks: bayesdrive.config.ExportConfig.
 defaults:
+  - export_schema
   - paths: default
   - hydra: default
   - _self_
@@ -8,7 +10,7 @@ task_name: export
 ckpt: ???            # a trained checkpoint (.ckpt); its run config rebuilds the network
 format: onnx         # onnx | torchscript
 samples: null        # T inside the graph; null: the checkpoint's mc.samples
-opset: 17            # ONNX opset (RandomUniformLike / RandomNormalLike exist in every opset)
+opset: 17            # ONNX opset, 7 to 20 (RandomUniformLike / RandomNormalLike exist in every opset)
 output: null         # file to write; null: <run dir>/steering_mc.onnx or .pt
 
 hydra:

@@ -6,8 +6,11 @@ defaults:
   - method: mc_dropout   # the uncertainty method: mc_dropout, gaussian_head, evidential, mixture, ensemble
   - model: steering
   - vehicle: generic   # before data: a data config may override it (udacity_ch2 -> mkz)
-  - trainer: cpu       # before data: a log source's recipe sets the training length (data/recipe)
+  - trainer: cpu       # before the data's recipe, which sets the training length (data/recipe)
   - data: synthetic
+  # The data source's training recipe (conf/data/recipe/<source>.yaml: epochs, recalibration), for
+  # training only: evaluate.py and drive.py read the same data configs without it.
+  - optional data/recipe@_global_: ${data}
   - logger: csv
   - callbacks: default
   - paths: default
@@ -26,5 +29,5 @@ train: true
 test: true
 
 # mc: the MC-dropout sampler and variance map (samples, val_samples, chunk, precision, channels_last,
-# method, compile, tau_inv, recalibration). Defaults and meanings live once, in bayesdrive.config.MCConfig;
+# algorithm, compile, tau_inv, recalibration). Defaults and meanings live once, in bayesdrive.config.MCConfig;
 # override as mc.samples=100 or mc.recalibration=tau.

@@ -6,7 +6,9 @@ import logging
 import warnings
 
 import pytest
+from rich.console import Console
 
+from bayesdrive.apps.summary import print_summary
 from bayesdrive.console import quiet_dependencies
 from conftest import hydra_compose
 
@@ -41,3 +43,11 @@ def test_the_joblib_launcher_composes_without_a_deprecation_notice() -> None:
         cfg = hydra_compose("hydra/launcher=joblib")
     assert [str(w.message) for w in seen] == []
     assert cfg.hydra.launcher.n_jobs == -1 and cfg.hydra.launcher.prefer == "processes"  # one job per core
+
+
+def test_the_summary_title_names_the_method_and_the_dropout() -> None:
+    console = Console(record=True, width=120)
+    record = {"status": "completed", "seed": 2, "method": "gaussian_head", "dropout": "spatial", "val": {}}
+    print_summary(record, console)
+    words = " ".join(console.export_text().split())  # a title wider than the table wraps
+    assert words.startswith("bayesdrive: method=gaussian_head dropout=spatial seed=2 status=completed")

@@ -7,6 +7,8 @@ from the reader who has to understand one module before the other.
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -85,3 +87,13 @@ def test_the_subpackages_import_no_cycle() -> None:
 def test_the_checker_finds_a_planted_cycle() -> None:
     assert cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_the_analysis_layer_imports_no_torch() -> None:
+    """`python -m bayesdrive.analysis` reads finished jobs' files: numpy, not torch and the sampler."""
+    code = (
+        "import sys, bayesdrive.analysis.__main__, bayesdrive.analysis.ensemble, bayesdrive.analysis.report\n"
+        "print(sorted(m for m in sys.modules if m == 'torch' or m.startswith('torch.')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -19,14 +19,9 @@ from bayesdrive.search.storage import open_storage
 from conftest import TINY
 
 ROOT = Path(__file__).resolve().parents[1]
-# One CPU and no GPU per job (the node has this machine's cores); the tiny world, one thread per job.
-ON_NODE = (
-    "hydra/launcher=slurm",
-    "hydra.launcher.cpus_per_task=1",
-    "hydra.launcher.gpus_per_node=null",
-    "hydra.launcher.timeout_min=20",
-    *TINY,
-)
+# The launcher's own request for the CPU trainer (one CPU, no GPU per job; the node has this machine's
+# cores); the tiny world, one thread per job.
+ON_NODE = ("hydra/launcher=slurm", "hydra.launcher.timeout_min=20", *TINY)
 
 pytestmark = [pytest.mark.slow, pytest.mark.slurm, pytest.mark.usefixtures("slurm_cluster")]
 
@@ -81,6 +76,26 @@ def test_multirun_jobs_run_as_one_slurm_array(tmp_path: Path) -> None:
         f"{array}_0",
         f"{array}_1",
     ]
+
+
+def test_a_newcomers_cpu_sweep_runs_with_the_launchers_own_resources(tmp_path: Path) -> None:
+    """No launcher overrides: the CPU trainer asks for no GPU and one CPU per task, so a CPU-only node
+    runs both jobs (a GPU request there is refused: 'Invalid generic resource (gres) specification')."""
+    sweep = tmp_path / "sweep"
+    command = ["-m", "hydra/launcher=slurm", "dropout=spatial,element", "debug=fast"]
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), *command, f"hydra.sweep.dir={sweep}"],
+        cwd=tmp_path,
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    records = [record(sweep / job) for job in ("0", "1")]
+    assert [r["status"] for r in records] == ["completed", "completed"]
+    script = next((sweep / ".submitit").glob("*/*_submission.sh")).read_text()
+    assert "#SBATCH --cpus-per-task=1" in script and "gpus" not in script
 
 
 def test_signalled_job_is_checkpointed_requeued_and_ends_as_an_uninterrupted_one(tmp_path: Path) -> None:

@@ -1,7 +1,7 @@
 # What every recorded-log source shares; each source file (udacity_sim, udacity_ch2, sully, comma,
-# manifest) pulls this in and sets its reader, crop and split. Not a source on its own.
+# manifest) pulls this in and sets its reader, crop and split. Not a source on its own. Its training
+# recipe (epochs, recalibration) is conf/data/recipe/<source>.yaml, which only train.py composes.
 defaults:
-  - recipe@_global_: real_logs   # training length for recorded logs (conf/data/recipe/)
   - _self_
 
 _target_: bayesdrive.data.DrivingDataModule

@@ -1,7 +1,6 @@
 # Udacity simulator logs: driving_log.csv (+ IMG/), 320x160, steering normalised to [-1, 1] (+ = right).
 defaults:
   - log_source
-  - override recipe@_global_: simulator_logs
   - _self_
 
 label_smoothing_s: 1.0  # keyboard taps: train on the 1 s moving average (val/test raw; docs/DATA.md)

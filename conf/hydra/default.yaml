@@ -7,6 +7,9 @@ sweep:
 job:
   chdir: false
 callbacks:
+  # Before a multirun's first job: a sweep file's renamed key refused in one line (bayesdrive.config).
+  renamed_keys:
+    _target_: bayesdrive.config.RenamedKeys
   # After each job: wait for its DDP child ranks, close the process group (bayesdrive.distributed).
   ddp_cleanup:
     _target_: bayesdrive.distributed.DDPJobCleanup

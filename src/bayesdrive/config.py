@@ -1,14 +1,16 @@
-"""Structured-config schemas of the three apps: Hydra checks types on merge, `validate` checks ranges.
+"""Structured-config schemas of the four apps: Hydra checks types on merge, `validate` checks ranges.
 
-One dialect: `train.yaml`, `evaluate.yaml` and `drive.yaml` each start from their schema
-(`train_schema`, `evaluate_schema`, `drive_schema`) and share the groups `paths`, `logger` (`logger=wandb`
-logs any app's job to W&B), `human` (the simulated driver) and the `mc` node (`SamplerConfig`: how the
-MC-dropout passes run, its defaults held here once). Errors are one line naming the key.
+One dialect: `train.yaml`, `evaluate.yaml`, `drive.yaml` and `export.yaml` each start from their schema
+(`train_schema`, `evaluate_schema`, `drive_schema`, `export_schema`) and share the groups `paths`,
+`logger` (`logger=wandb` logs any app's job to W&B), `human` (the simulated driver) and the `mc` node
+(`SamplerConfig`: how the MC-dropout passes run, its defaults held here once). Errors are one line
+naming the key, the library's own checks (`bayesdrive.errors.check`) included.
 Registering the schemas happens on import; each app imports this module before Hydra composes.
 """
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -16,11 +18,13 @@ from typing import Any
 import hydra
 from hydra.core.config_store import ConfigStore
 from hydra.errors import InstantiationException
+from hydra.experimental.callback import Callback
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from bayesdrive.errors import ConfigError, check
 from bayesdrive.mc.dropout import KINDS
-from bayesdrive.metrics.recalibration import METHODS as RECALIBRATIONS
+from bayesdrive.mc.sampling import ALGORITHMS
+from bayesdrive.metrics.recalibration import KINDS as RECALIBRATIONS
 
 
 @dataclass
@@ -54,7 +58,7 @@ class SamplerConfig:
     chunk: int = 512  # passes per batched forward (bounds memory)
     precision: str = "auto"  # auto | fp32 | bf16 | fp16 (auto: bf16 where the hardware has it)
     channels_last: bool = True
-    method: str = "auto"  # auto | batched | factored (auto: factored conv2 where conv dropout is per channel)
+    algorithm: str = "auto"  # auto | batched | factored (auto: factored where conv dropout is per channel)
     compile: bool = False  # torch.compile the sampler (a one-off compile per input shape)
 
     def __post_init__(self) -> None:
@@ -67,10 +71,10 @@ class SamplerConfig:
             self.precision,
         )
         check(
-            self.method in ("auto", "batched", "factored"),
-            "mc.method",
-            "one of auto, batched, factored",
-            self.method,
+            self.algorithm in ALGORITHMS,
+            "mc.algorithm",
+            f"one of {', '.join(ALGORITHMS)}",
+            self.algorithm,
         )
 
 
@@ -184,11 +188,10 @@ class DriveConfig:
     output: OutputConfig = field(default_factory=OutputConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
-    mc: MCConfig = field(default_factory=MCConfig)  # samples: T per frame; the checkpoint brings its map
+    mc: SamplerConfig = field(default_factory=SamplerConfig)  # T per frame; the checkpoint brings its map
     human: Any = None
     vehicle: Any = None
     data: Any = None
-    trainer: Any = None  # set by a log source's training recipe; unused here
     logger: Any = None
     callbacks: Any = None
     paths: Any = None
@@ -196,11 +199,11 @@ class DriveConfig:
 
 # ---- evaluate.py ------------------------------------------------------------------------------------
 @dataclass
-class EvaluateMCConfig(MCConfig):
-    """Training's `mc`, plus the T grid read off one draw and the seeded blocks it is drawn (and cached) in.
+class EvaluateMCConfig(SamplerConfig):
+    """The sampler, plus the T grid read off one draw and the seeded blocks it is drawn (and cached) in.
 
-    val_samples, tau_inv and recalibration are training's (a checkpoint brings its fitted map); they are
-    accepted so a log source's training recipe (conf/data/recipe) composes into every app alike.
+    Training's keys (val_samples, tau_inv, recalibration) are not here: a checkpoint brings its fitted map,
+    and a data source's training recipe (conf/data/recipe) is composed by train.py only.
     """
 
     t_grid: list[int] = MISSING
@@ -222,7 +225,24 @@ class EvaluateConfig:
     human: Any = None
     vehicle: Any = None
     data: Any = None
-    trainer: Any = None  # set by a log source's training recipe; unused here
+    paths: Any = None
+
+
+# ---- export.py --------------------------------------------------------------------------------------
+EXPORT_FORMATS = ("onnx", "torchscript")
+ONNX_OPSETS = (7, 20)  # what the TorchScript-based ONNX exporter writes (RandomUniformLike is in all)
+
+
+@dataclass
+class ExportConfig:
+    """Values in conf/export.yaml: the checkpoint's MC predictor as one file for the car."""
+
+    task_name: str = "export"
+    ckpt: str = MISSING  # a trained checkpoint (.ckpt); its run config rebuilds the network
+    format: str = "onnx"  # onnx | torchscript
+    samples: int | None = None  # T inside the graph; null: the checkpoint's mc.samples
+    opset: int = 17  # ONNX opset
+    output: str | None = None  # file to write; null: <run dir>/steering_mc.onnx or .pt
     paths: Any = None
 
 
@@ -231,6 +251,63 @@ def register() -> None:
     cs.store(name="train_schema", node=TrainConfig)
     cs.store(name="drive_schema", node=DriveConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
+    cs.store(name="export_schema", node=ExportConfig)
+
+
+# ---- renamed keys: refused where a user sets them, read where an old run saved them -----------------
+RENAMED = {"mc.method": "mc.algorithm"}  # old key -> new key
+_SAVED_UNDER = ((), ("model",))  # where a run config holds the `mc` node: its own, and the module's copy
+
+
+def check_renamed(overrides: Iterable[str]) -> None:
+    """Refuse an override of a renamed key in one line naming the new key. Hydra's own merge error for an
+    unknown key spans several lines and names only the old one; this runs before Hydra composes."""
+    for override in overrides:
+        key = override.split("=", 1)[0].lstrip("+~").removeprefix("hydra.sweeper.params.")
+        if key in RENAMED:
+            raise ConfigError(f"{key} was renamed {RENAMED[key]}")
+
+
+def exit_on_renamed(overrides: Iterable[str]) -> None:
+    """`check_renamed` as an app answers: one line `error: ...` on stderr, a non-zero exit. Each app calls
+    it on its command line before Hydra composes."""
+    try:
+        check_renamed(overrides)
+    except ConfigError as err:
+        sys.exit(f"error: {err}")
+
+
+class RenamedKeys(Callback):
+    """A sweep file's parameters (`hydra.sweeper.params`) checked before the first job composes."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        exit_on_renamed(f"{key}=" for key in OmegaConf.select(config, "hydra.sweeper.params") or {})
+
+
+# Keys a run config gained after checkpoints were already saved, with the value the code then used.
+ADDED = {"model.dropout_warmup_steps": 0, "model.channels_last": False}
+
+
+def upgrade_run_config(config: dict[str, Any]) -> dict[str, Any]:
+    """A run config saved before a key was renamed or added, in today's names and with the value the code
+    used then: old checkpoints keep loading and predict as they did."""
+    for key, value in ADDED.items():
+        *section, leaf = key.split(".")
+        node: Any = config
+        for part in section:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict) and "_target_" in node:
+            node.setdefault(leaf, value)
+    for old, new in RENAMED.items():
+        *section, old_leaf = old.split(".")
+        new_leaf = new.rsplit(".", 1)[1]  # a rename within its section
+        for prefix in _SAVED_UNDER:
+            node = config
+            for part in (*prefix, *section):
+                node = node.get(part) if isinstance(node, dict) else None
+            if isinstance(node, dict) and old_leaf in node:
+                node[new_leaf] = node.pop(old_leaf)
+    return config
 
 
 def check_sections(cfg: DictConfig, keys: Iterable[str]) -> None:
@@ -268,10 +345,10 @@ def validate(cfg: DictConfig) -> None:
     check_method(cfg)
     _check_common(cfg)
     check(
-        cfg.mc.method != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
-        "mc.method",
+        cfg.mc.algorithm != "factored" or cfg.dropout.kind in ("spatial", "gaussian_spatial", "none"),
+        "mc.algorithm",
         "auto or batched with per-element dropout (factored needs spatial)",
-        cfg.mc.method,
+        cfg.mc.algorithm,
     )
 
 
@@ -308,6 +385,14 @@ def validate_evaluate(cfg: DictConfig) -> None:
     check(all(t >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
     check(all(k >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))
     _check_common(cfg)
+
+
+def validate_export(cfg: DictConfig) -> None:
+    """Range checks of `export.py`'s config (type checks already happened on merge)."""
+    check(cfg.format in EXPORT_FORMATS, "format", f"one of {', '.join(EXPORT_FORMATS)}", cfg.format)
+    check(cfg.samples is None or cfg.samples >= 1, "samples", ">= 1 or null", cfg.samples)
+    low, high = ONNX_OPSETS
+    check(low <= cfg.opset <= high, "opset", f"in [{low}, {high}]", cfg.opset)
 
 
 register()

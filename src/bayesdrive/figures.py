@@ -6,13 +6,13 @@ no global state, are safe in worker processes and are freed by garbage collectio
 
 Curve arguments accept either one curve dict (as in `metrics.json` `curves[split]["reliability"]`) or a
 mapping label -> curve dict, so one call overlays several dropout types. Sweep reports (`analysis`), W&B
-media (`tracking`) and `evaluation` all draw from here, so this module imports none of them.
+media (`tracking`) and evaluate (`apps.evaluate`) all draw from here, so this module imports none of them.
 """
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import matplotlib
@@ -27,8 +27,13 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from numpy.typing import ArrayLike  # noqa: E402
 from scipy import stats  # noqa: E402
 
+from bayesdrive.metrics.registry import T_FIGURE  # noqa: E402
+
 SIGMAS = (0.5, 1.0, 1.5)
 CURVATURE_LABEL = "ground-truth curvature (1/m)"
+T_LABEL = "T (MC samples)"
+KAPPA_LABEL = "kappa (Var in units of label_scale$^2$)"
+KAPPA_CURVES = {"rmse": "blended-command RMSE (1/m)", "human_share": "mean human share s"}  # key: y label
 
 
 def new_figure(
@@ -277,3 +282,45 @@ def heatmap(
         if np.isfinite(v):
             ax.text(c, r, fmt.format(v), ha="center", va="center", fontsize=7, color="white")
     return fig
+
+
+def _on_grid(
+    groups: Mapping[str, Sequence[Mapping[str, Any]]], get: Callable[[Mapping[str, Any]], tuple[Any, Any]]
+) -> tuple[list[float], dict[str, np.ndarray]]:
+    """The first entry's x grid and, per group, the (entries, len(x)) values of the entries on that grid
+    (None, as a metric undefined at T = 1, becomes a gap)."""
+    grid: list[float] | None = None
+    out = {}
+    for label, entries in groups.items():
+        rows = []
+        for entry in entries:
+            x, y = get(entry)
+            grid = list(x) if grid is None else grid
+            if list(x) == grid:
+                rows.append([np.nan if v is None else v for v in y])
+        if rows:
+            out[label] = np.asarray(rows, dtype=np.float64)
+    return grid or [], out
+
+
+def evaluation_curves(
+    groups: Mapping[str, Sequence[Mapping[str, Any]]], metrics: Sequence[str] = T_FIGURE, split: str = ""
+) -> dict[tuple[str, str], Figure]:
+    """evaluate.py's curves of checkpoint entries (`evaluation.json` `checkpoints`), one curve per group:
+    ("t", metric) each metric against T, ("kappa", key) the blended command against kappa.
+
+    `groups`: label -> entries; a curve is the mean and 95% CI band over its group's entries. Entries on
+    another grid than the first entry's are left out, since one axis holds every curve.
+    """
+    out = {}
+    for metric in metrics:
+        grid, values = _on_grid(groups, lambda e, m=metric: (e["t"]["grid"], e["t"]["metrics"][m]))
+        if values:
+            ylabel = f"{split} {metric}".strip()
+            out[("t", metric)] = metric_curve(grid, values, T_LABEL, ylabel, log_x=True)
+    for key, ylabel in KAPPA_CURVES.items():
+        grid, values = _on_grid(groups, lambda e, k=key: (e["kappa"]["kappa"], e["kappa"][k]))
+        if values:
+            x = np.where(np.asarray(grid) > 0, grid, np.nan)  # kappa = 0 (network only) is off a log axis
+            out[("kappa", key)] = metric_curve(x, values, KAPPA_LABEL, ylabel, log_x=True)
+    return out

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import contextlib
+import csv
 import hashlib
 import json
 import math
 import os
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -16,7 +17,6 @@ from omegaconf import DictConfig, OmegaConf
 
 import bayesdrive
 
-SCHEMA_KEYS = ("status", "seed", "config_hash", "version")
 UNHASHED_KEYS = ("seed", "paths", "trial", "ckpt_path")  # what may differ between seeds of one setting
 
 
@@ -70,6 +70,15 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], Any]) -> 
 def atomic_write_json(path: str | os.PathLike, payload: dict[str, Any]) -> None:
     text = json.dumps(_clean(payload), indent=2, allow_nan=False) + "\n"
     atomic_write(path, lambda f: f.write(text.encode()))
+
+
+def write_csv(path: str | os.PathLike, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
+    """A table as CSV, header first, written atomically: the one writer of evaluate's curves and the
+    comparison's tables."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(header)
+        writer.writerows(rows)
 
 
 # SLURM's variables of a running job -> the record's `slurm` keys.

@@ -63,10 +63,14 @@ def test_episode_writes_metrics_plot_animation_and_trace(tmp_path):
         ("task=fly", "task"),
         ("control.share=cubic", "control.share"),
         ("control.uncertainty=aleatoric", "control.uncertainty"),
+        ("vehicle.steering_ratio=0", "vehicle.steering_ratio must be > 0"),  # the library's checks
+        ("control.feedback.zeta=-1", "control.feedback.zeta must be >= 0"),
+        ("perception.oracle.correlation_s=-1", "perception.oracle.correlation_s must be >= 0"),
+        ("human.reaction_s=-0.1", "human.reaction_s must be >= 0"),
     ],
 )
 def test_bad_input_names_the_key_and_writes_no_record(tmp_path, override, key):
-    with pytest.raises(ConfigError, match=key):
+    with pytest.raises(ConfigError, match=f"^{key}"):
         run_drive(tmp_path, *SHORT, override)
     assert not (tmp_path / "metrics.json").exists()
 
@@ -156,17 +160,28 @@ def test_cli_sweep_writes_the_tradeoff(tmp_path):
     assert math.isclose(rows[1]["mean_share"], 1.0)
 
 
-@pytest.mark.slow
-def test_cli_bad_value_exits_with_one_line_error(tmp_path):
+@pytest.mark.parametrize(
+    ("override", "line"),
+    [
+        pytest.param(
+            "control.kappa=-2",
+            "error: control.kappa must be >= 0 (inf for human only), got -2.0",
+            marks=pytest.mark.slow,
+        ),
+        # a constructor's check (the vehicle's, inside Hydra's instantiate) reaches the user as its one line
+        ("vehicle.steering_ratio=0", "error: vehicle.steering_ratio must be > 0, got 0"),
+    ],
+)
+def test_cli_bad_value_exits_with_one_line_error(tmp_path, override, line):
     done = subprocess.run(
-        [sys.executable, str(ROOT / "drive.py"), "control.kappa=-2", f"hydra.run.dir={tmp_path}"],
+        [sys.executable, str(ROOT / "drive.py"), override, f"hydra.run.dir={tmp_path}"],
         capture_output=True,
         text=True,
         timeout=600,
         env={"OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"},
     )
     assert done.returncode == 1
-    assert done.stderr.strip().splitlines()[-1].startswith("error: control.kappa must be >= 0")
+    assert done.stderr.strip().splitlines() == [line]
     assert not (tmp_path / "metrics.json").exists()
 
 

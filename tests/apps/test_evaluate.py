@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from omegaconf import DictConfig
 
+from bayesdrive import figures
 from bayesdrive.apps import evaluate as evaluation
-from bayesdrive.apps.evaluate import draws
+from bayesdrive.apps.evaluate import draws, outputs
 from bayesdrive.apps.train import train
 from bayesdrive.errors import ConfigError
+from bayesdrive.metrics.registry import T_CURVE
+from bayesdrive.models.checkpoints import find_checkpoints
 from conftest import compose_config
 
 
@@ -87,10 +92,8 @@ def test_kappa_curve_runs_from_network_to_human(job: Path, tmp_path: Path) -> No
 
 
 def test_outputs_and_checkpoint_discovery(job: Path, tmp_path: Path) -> None:
-    assert evaluation.find_checkpoints(job) == [
-        Path(json.loads((job / "metrics.json").read_text())["checkpoint"])
-    ]
-    assert evaluation.find_checkpoints(job.parent) == evaluation.find_checkpoints(job)  # a "sweep" of one
+    assert find_checkpoints(job) == [Path(json.loads((job / "metrics.json").read_text())["checkpoint"])]
+    assert find_checkpoints(job.parent) == find_checkpoints(job)  # a "sweep" of one
     record = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5"))
     assert record["checkpoints"][0]["job_dir"] == str(job.resolve())
     evaluation.write_outputs(record, tmp_path / "out")
@@ -102,9 +105,46 @@ def test_outputs_and_checkpoint_discovery(job: Path, tmp_path: Path) -> None:
         "t_curve_rmse.png",
         "kappa_curve_rmse.png",
     } <= names
-    rows = (tmp_path / "out" / "t_curve.csv").read_text().splitlines()
-    assert len(rows) == 1 + 4  # header + T in [1, 2, 3, 5]
-    assert math.isclose(float(rows[-1].split(",")[4]), record["checkpoints"][0]["t"]["metrics"]["rmse"][-1])
+    with open(tmp_path / "out" / "t_curve.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4  # T in [1, 2, 3, 5]
+    assert rows[-1]["method"] == "mc_dropout"
+    assert math.isclose(float(rows[-1]["rmse"]), record["checkpoints"][0]["t"]["metrics"]["rmse"][-1])
+
+
+def _entry(method: str, dropout: str, seed: int, rmse: list[float]) -> dict[str, Any]:
+    """A checkpoint entry of evaluation.json with the keys write_outputs reads."""
+    grid = [1, 2, 4]
+    return {
+        "checkpoint": f"/jobs/{method}/{seed}/last.ckpt",
+        "method": method,
+        "dropout": dropout,
+        "run_seed": seed,
+        "t": {"grid": grid, "metrics": {m: rmse if m == "rmse" else [None, 0.5, 0.4] for m in T_CURVE}},
+        "kappa": {"kappa": [0.0, 1.0], "rmse": [0.3, 0.2], "human_share": [0.0, 0.5]},
+    }
+
+
+def test_a_methods_sweep_draws_one_curve_per_method(tmp_path: Path) -> None:
+    entries = [
+        _entry("mc_dropout", "spatial", 0, [0.5, 0.4, 0.3]),
+        _entry("gaussian_head", "spatial", 0, [0.9, 0.8, 0.7]),
+        _entry("mc_dropout", "spatial", 1, [0.6, 0.4, 0.3]),
+    ]
+    groups = outputs.curve_groups(entries)
+    assert list(groups) == ["mc_dropout, spatial", "gaussian_head, spatial"]
+    assert [len(g) for g in groups.values()] == [2, 1]  # seeds pool, methods do not
+    fig = figures.evaluation_curves(groups)[("t", "rmse")]
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == list(groups)
+    means = [line.get_ydata() for line in fig.axes[0].get_lines()]
+    np.testing.assert_allclose(means, [[0.55, 0.4, 0.3], [0.9, 0.8, 0.7]])
+
+    outputs.write_outputs({"split": "test", "checkpoints": entries}, tmp_path)
+    for name in ("t_curve.csv", "kappa_curve.csv"):
+        with open(tmp_path / name, newline="") as f:
+            rows = list(csv.DictReader(f))
+        assert list(rows[0])[:4] == ["checkpoint", "method", "dropout", "run_seed"]
+        assert [r["method"] for r in rows].count("gaussian_head") == len(rows) // 3
 
 
 @pytest.mark.parametrize(
@@ -125,5 +165,5 @@ def test_missing_checkpoint_is_one_line_error(tmp_path: Path) -> None:
         evaluation.evaluate(eval_config(tmp_path, tmp_path / "nope.ckpt"))
     (tmp_path / "empty").mkdir()
     with pytest.raises(ConfigError, match="ckpt: no checkpoint under"):
-        evaluation.find_checkpoints(tmp_path / "empty")
+        find_checkpoints(tmp_path / "empty")
     assert not np.any([p.suffix == ".json" for p in tmp_path.rglob("*")])

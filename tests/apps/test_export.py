@@ -12,8 +12,8 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-import bayesdrive.config  # noqa: F401  (registers the train schema the composed config needs)
 from bayesdrive.apps.export import export, export_checkpoint, export_model
+from bayesdrive.config import ExportConfig  # (registers the schemas the composed configs need)
 from bayesdrive.errors import ConfigError
 from bayesdrive.mc.sampling import mc_samples
 from bayesdrive.metrics.recalibration import Recalibration
@@ -98,7 +98,9 @@ def test_export_matches_the_eager_sampler_in_distribution(
     vars_ = torch.stack([o[1] for o in out]).double() - module.recalibration.tau_inv
     assert means.std(0).min() > 0  # fresh noise on every call
     torch.manual_seed(4)
-    eager = (mc_samples(module.net, x, 4000, precision="fp32") * module.label_scale).double()
+    eager = (
+        mc_samples(module.net, x, 4000, precision="fp32", channels_last=False) * module.label_scale
+    ).double()
     se = torch.sqrt(means.var(0) / runs + eager.var(0) / eager.shape[0])
     assert ((means.mean(0) - eager.mean(0)).abs() < 5 * se).all()
     ratio = vars_.mean(0) * t / (t - 1) / eager.var(0)  # population variance of T is biased by (T-1)/T
@@ -124,7 +126,12 @@ def test_export_config_writes_a_runnable_onnx_model(checkpoint, tmp_path: Path) 
 
 @pytest.mark.parametrize(
     ("arg", "key"),
-    [("format=tflite", "format"), ("samples=0", "samples"), ("ckpt=nope.ckpt", "ckpt nope.ckpt")],
+    [
+        ("format=tflite", "format must be one of onnx, torchscript"),
+        ("samples=0", "samples must be >= 1"),
+        ("opset=99", "opset must be in"),
+        ("ckpt=nope.ckpt", "ckpt nope.ckpt"),
+    ],
 )
 def test_bad_export_config_names_the_key_and_writes_nothing(
     checkpoint, tmp_path: Path, arg: str, key: str
@@ -134,6 +141,26 @@ def test_bad_export_config_names_the_key_and_writes_nothing(
     with pytest.raises(ConfigError, match=f"^{key}"):
         export_checkpoint(cfg)
     assert not out.exists()
+
+
+def test_export_composes_its_schema(tmp_path: Path) -> None:
+    cfg = _export_config(tmp_path, "ckpt=m.ckpt")
+    assert OmegaConf.get_type(cfg) is ExportConfig
+    assert (cfg.format, cfg.samples, cfg.opset) == ("onnx", None, 17)
+
+
+@pytest.mark.parametrize(
+    ("arg", "line"),
+    [
+        ("format=tflite", "error: format must be one of onnx, torchscript, got 'tflite'"),
+        ("samples=0", "error: samples must be >= 1 or null, got 0"),
+    ],
+)
+def test_cli_prints_a_bad_value_as_one_line(tmp_path: Path, arg: str, line: str) -> None:
+    """The range checks run before any checkpoint is read: one line on stderr, a non-zero exit."""
+    run = [sys.executable, str(ROOT / "export.py"), f"hydra.run.dir={tmp_path / 'run'}", "ckpt=m.ckpt", arg]
+    bad = subprocess.run(run, capture_output=True, text=True, cwd=tmp_path)
+    assert bad.returncode == 1 and bad.stderr.strip().splitlines() == [line], bad.stderr
 
 
 @pytest.mark.slow

@@ -10,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hydra.errors import InstantiationException
 
 from bayesdrive.apps.train import train
+from bayesdrive.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]
 SECTIONS = ("status", "seed", "config_hash", "version", "dropout", "val", "test", "baselines", "convergence")
@@ -24,6 +26,7 @@ def test_job_writes_the_record_and_predictions(make_config, tmp_path: Path) -> N
     assert list(on_disk)[:4] == ["status", "seed", "config_hash", "version"]
     assert all(k in on_disk for k in SECTIONS)
     assert on_disk["status"] == "completed" and on_disk["seed"] == 3
+    assert on_disk["method"] == "mc_dropout" and on_disk["dropout"] == "spatial"
     for split in ("val", "test"):
         m = on_disk[split]
         assert m["n"] == 16 and m["rmse"] > 0 and m["nll"] is not None and 0 <= m["calibration_error"] <= 1
@@ -53,6 +56,21 @@ def test_deterministic_baseline_reports_null_uncertainty(make_config) -> None:
     assert record["status"] == "completed"
     assert record["val"]["rmse"] > 0 and record["val"]["sharpness"] == 0.0
     assert record["val"]["mue"] is None and record["val"]["nll"] is None
+
+
+@pytest.mark.parametrize(
+    ("overrides", "method"),
+    [
+        (("method=gaussian_head", "method.beta=2"), "gaussian_head"),  # refused while the method is built
+        (("method=ensemble", "method.members=1"), "ensemble"),
+        (("method._target_=bayesdrive.methods.NoSuchMethod",), None),  # names no class: still a record
+    ],
+)
+def test_a_failed_job_records_its_method(make_config, tmp_path: Path, overrides, method) -> None:
+    with pytest.raises((ConfigError, InstantiationException)):  # Hydra's: the class that is not there
+        train(make_config(*overrides))
+    failed = json.loads((tmp_path / "metrics.json").read_text())
+    assert failed["status"] == "failed" and failed["method"] == method and failed["dropout"] == "spatial"
 
 
 def test_fitted_tau_makes_the_deterministic_baseline_a_gaussian(make_config) -> None:

@@ -49,7 +49,13 @@ def test_night_switch_hands_over_mid_episode():
 
 def _network() -> NetworkPerception:
     torch.manual_seed(0)
-    module = SteeringModule(SteeringNet(dropout_kind="spatial"), optimizer=torch.optim.SGD, mc={"samples": 3})
+    module = SteeringModule(
+        SteeringNet(dropout_kind="spatial"),
+        optimizer=torch.optim.SGD,
+        mc={"samples": 3},
+        dropout_warmup_steps=0,
+        channels_last=False,
+    )
     module.set_label_statistics(0.0, 0.02)
     return NetworkPerception(module.predictor, samples=3)
 

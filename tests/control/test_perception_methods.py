@@ -12,7 +12,14 @@ from bayesdrive.models import SteeringModule, SteeringNet
 
 def _predictor(method=None):
     torch.manual_seed(0)
-    module = SteeringModule(SteeringNet(), optimizer=torch.optim.SGD, mc={"samples": 3}, method=method)
+    module = SteeringModule(
+        SteeringNet(),
+        optimizer=torch.optim.SGD,
+        mc={"samples": 3},
+        method=method,
+        dropout_warmup_steps=0,
+        channels_last=False,
+    )
     module.set_label_statistics(0.0, 0.02)
     return module.predictor
 

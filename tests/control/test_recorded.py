@@ -22,4 +22,5 @@ def test_unitless_kappa_is_the_m2_kappa_times_the_variance_unit() -> None:
     assert row["mean_share"] == pytest.approx(s.mean())
     assert row["rmse"] == pytest.approx(np.sqrt(np.mean(((1 - s) * mean + s * human - target) ** 2)))
     assert "interventions" not in row
-    assert kappa_rows(target, mean, var, human, [0.5], intervention=(0.5, 0))[0]["interventions"] >= 0
+    rows = kappa_rows(target, mean, var, human, [0.5], var_unit=unit, intervention=(0.5, 0))
+    assert rows[0]["interventions"] >= 0

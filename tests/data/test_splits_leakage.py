@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from bayesdrive.data.splits import SplitSpec, assign_splits
+from bayesdrive.errors import ConfigError
 
 
 def frames(drives: int = 3, seconds: float = 600.0, hz: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
@@ -56,11 +57,21 @@ def test_shuffled_frame_order_gives_the_same_split() -> None:
     )
 
 
-def test_bad_spec_is_rejected() -> None:
-    with pytest.raises(ValueError, match="split.by"):
-        SplitSpec(by="frame")
-    with pytest.raises(ValueError, match="ratios"):
-        SplitSpec(ratios=(0.5, 0.5))
+@pytest.mark.parametrize(
+    ("kwargs", "key"),
+    [
+        ({"by": "frame"}, "by"),
+        ({"ratios": (0.5, 0.5)}, "ratios"),
+        ({"block_s": 0.0}, "block_s"),
+        ({"gap_s": -1.0}, "gap_s"),
+        ({"folds": 2}, "folds"),
+        ({"folds": 5, "by": "drive"}, "by"),
+        ({"folds": 5, "fold": 5}, "fold"),
+    ],
+)
+def test_bad_spec_names_its_config_key(kwargs: dict, key: str) -> None:
+    with pytest.raises(ConfigError, match=f"^data.source.split.{key} must be "):
+        SplitSpec(**kwargs)
 
 
 def test_blocked_folds_use_every_block_once_as_test_and_the_next_as_validation() -> None:
@@ -75,11 +86,3 @@ def test_blocked_folds_use_every_block_once_as_test_and_the_next_as_validation()
         assert 0 < (split == "gap").mean() < 0.1  # only the first second after each boundary
     tested = np.stack([s == "test" for s in splits])
     assert tested.sum(axis=0).max() == 1 and tested.any(axis=0).mean() > 0.9
-
-
-@pytest.mark.parametrize(
-    ("kwargs", "message"), [({"folds": 2}, "folds >= 3"), ({"folds": 4, "fold": 4}, "fold")]
-)
-def test_bad_fold_settings_name_the_key(kwargs: dict, message: str) -> None:
-    with pytest.raises(ValueError, match=message):
-        SplitSpec(**kwargs)

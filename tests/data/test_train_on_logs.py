@@ -12,7 +12,7 @@ from logfixtures import shared_sample, write_ch2_evaluation, write_sim_log
 
 from bayesdrive.apps.train import train
 from bayesdrive.data import build_datamodule
-from bayesdrive.errors import DataError
+from bayesdrive.errors import ConfigError, DataError
 
 ROOT = Path(__file__).resolve().parents[2]
 # A short job: one epoch, few MC samples (debug=fast shrinks the synthetic world only).
@@ -77,6 +77,27 @@ def test_bad_log_fails_the_job_with_the_row(make_config, tmp_path) -> None:
         train(cfg)
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["status"] == "failed"
     assert not (tmp_path / "run" / "predictions").exists()
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("data.source.split.gap_s=-1", "data.source.split.gap_s must be >= 0, got -1"),
+        ("data.source.split.folds=2", "data.source.split.folds must be 0 or >= 3, got 2"),
+        ("data.source.preprocess.crop_top=-5", "data.source.preprocess.crop_top must be >= 0, got -5"),
+        ("vehicle.wheelbase_m=0", "vehicle.wheelbase_m must be > 0, got 0"),
+    ],
+)
+def test_a_source_check_fails_the_job_naming_the_key(make_config, tmp_path, override, message) -> None:
+    """The checks of the split, crop and vehicle run inside Hydra's instantiate; the job sees them as is."""
+    root = write_sim_log(tmp_path / "log", n=4)
+    cfg = make_config(
+        "data=udacity_sim", f"data.root={root}", override, *SHORT, output_dir=tmp_path / "run", tiny=False
+    )
+    with pytest.raises(ConfigError, match=f"^{message}$"):
+        train(cfg)
+    failed = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert failed["status"] == "failed" and failed["error"] == f"ConfigError: {message}"
 
 
 @pytest.mark.slow

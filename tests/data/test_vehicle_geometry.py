@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from bayesdrive.data import Vehicle
+from bayesdrive.errors import ConfigError
 
 MKZ = Vehicle("mkz", steering_ratio=14.8, wheelbase_m=2.8498)
 
@@ -27,10 +28,10 @@ def test_label_kinds_agree() -> None:
     # A normalised label of 1 is the maximum road-wheel angle: no steering ratio involved.
     assert v.to_curvature(np.array([1.0]), "normalised")[0] == pytest.approx(math.tan(math.radians(25)) / 2.7)
     assert v.to_curvature(np.array([0.02]), "curvature")[0] == 0.02
-    with pytest.raises(ValueError, match="label kind"):
+    with pytest.raises(ConfigError, match="^data.source.reader.label_kind must be one of"):
         v.to_curvature(np.array([1.0]), "degrees")
 
 
 def test_vehicle_rejects_non_positive_geometry() -> None:
-    with pytest.raises(ValueError, match="vehicle.wheelbase_m"):
+    with pytest.raises(ConfigError, match="^vehicle.wheelbase_m must be > 0, got 0.0$"):
         Vehicle(wheelbase_m=0.0)

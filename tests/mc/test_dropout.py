@@ -1,6 +1,7 @@
 import pytest
 import torch
 
+from bayesdrive.errors import ConfigError
 from bayesdrive.mc.dropout import (
     BernoulliDropout,
     GaussianDropout,
@@ -109,7 +110,7 @@ def test_eval_mode_is_identity_unless_mc_is_on() -> None:
 
 def test_none_is_identity_and_bad_keep_prob_is_rejected() -> None:
     assert isinstance(make_dropout("none", 0.5, True), torch.nn.Identity)
-    with pytest.raises(ValueError, match="keep_prob"):
+    with pytest.raises(ConfigError, match=r"^dropout.keep_prob must be in \(0, 1\], got 0.0"):
         BernoulliDropout(0.0)
-    with pytest.raises(ValueError, match="dropout.kind"):
+    with pytest.raises(ConfigError, match="^dropout.kind must be one of"):
         make_dropout("bogus", 0.5, True)

@@ -2,10 +2,11 @@ import numpy as np
 import pytest
 import torch
 
+from bayesdrive.errors import ConfigError
 from bayesdrive.mc.sampling import mc_samples
 from bayesdrive.metrics.recalibration import Recalibration, fit_tau_inv
 from bayesdrive.models import SteeringNet
-from bayesdrive.models.predictor import Predictor, moments
+from bayesdrive.models.predictor import Predictor
 
 
 def _net(kind: str = "element") -> SteeringNet:
@@ -23,7 +24,7 @@ def _net(kind: str = "element") -> SteeringNet:
 def test_masks_differ_across_the_t_copies_and_the_net_stays_in_eval_mode() -> None:
     net = _net()
     x = torch.randn(2, 3, 66, 100)
-    s = mc_samples(net, x, samples=20)
+    s = mc_samples(net, x, samples=20, precision="fp32", channels_last=False)
     assert s.shape == (20, 2)
     assert len(torch.unique(s[:, 0])) > 15
     assert not net.training
@@ -33,12 +34,12 @@ def test_masks_differ_across_the_t_copies_and_the_net_stays_in_eval_mode() -> No
 def test_chunking_does_not_change_the_samples() -> None:
     net, x = _net(), torch.randn(3, 3, 66, 100)
     torch.manual_seed(1)
-    a = mc_samples(net, x, samples=12, chunk=3 * 12)
+    a = mc_samples(net, x, samples=12, chunk=3 * 12, precision="fp32", channels_last=False)
     torch.manual_seed(1)
-    b = mc_samples(net, x, samples=12, chunk=3 * 12)
+    b = mc_samples(net, x, samples=12, chunk=3 * 12, precision="fp32", channels_last=False)
     assert torch.equal(a, b)
     torch.manual_seed(1)
-    c = mc_samples(net, x, samples=12, chunk=6)
+    c = mc_samples(net, x, samples=12, chunk=6, precision="fp32", channels_last=False)
     assert c.shape == a.shape and not torch.equal(a, c)  # other masks, same distribution (below)
 
 
@@ -46,7 +47,9 @@ def test_chunking_does_not_change_the_samples() -> None:
 def test_batched_sampler_matches_separate_passes_in_distribution(kind: str) -> None:
     net, x = _net(kind), torch.randn(1, 3, 66, 100)
     torch.manual_seed(2)
-    batched = mc_samples(net, x, samples=4000, chunk=1000)[:, 0].numpy()
+    batched = mc_samples(net, x, samples=4000, chunk=1000, precision="fp32", channels_last=False)[
+        :, 0
+    ].numpy()
     net.train()
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # 4000 tiny passes: one thread is several times faster on a busy machine
@@ -58,14 +61,6 @@ def test_batched_sampler_matches_separate_passes_in_distribution(kind: str) -> N
     se = np.sqrt(batched.var() / 4000 + separate.var() / 4000)
     assert abs(batched.mean() - separate.mean()) < 4 * se
     assert batched.std() == pytest.approx(separate.std(), rel=0.08)
-
-
-def test_moments_use_population_variance_for_tensors_and_arrays() -> None:
-    s = torch.tensor([[1.0], [3.0]])
-    mean, var = moments(s)
-    assert mean.item() == 2.0 and var.item() == 1.0
-    mean, var = moments(s.double().numpy())
-    assert mean[0] == 2.0 and var[0] == 1.0
 
 
 def test_the_predictor_scales_to_1_per_m_and_adds_the_fitted_tau() -> None:
@@ -89,5 +84,5 @@ def test_fit_tau_recovers_the_missing_noise_variance() -> None:
 
 
 def test_zero_samples_is_an_error_naming_the_key() -> None:
-    with pytest.raises(ValueError, match="mc.samples"):
-        mc_samples(_net(), torch.randn(1, 3, 66, 100), samples=0)
+    with pytest.raises(ConfigError, match="^mc.samples must be >= 1, got 0$"):
+        mc_samples(_net(), torch.randn(1, 3, 66, 100), samples=0, precision="fp32", channels_last=False)

@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from bayesdrive.metrics import PredictionGatherer
+from bayesdrive.metrics.collector import PredictionGatherer
 
 
 def test_gathers_across_batches_sorted_and_once_per_frame() -> None:

@@ -24,10 +24,10 @@ def test_each_map_fitted_on_validation_calibrates_held_out_frames() -> None:
     val, test = overconfident(4000, 1), overconfident(4000, 2)
     raw = calibration_error(*test)
     assert interval_coverage(*test, 0.95) < 0.6
-    for method in ("tau", "scale", "isotonic"):
-        metrics = fit_recalibration(method, *val).metrics(*test)
-        assert metrics["calibration_error"] < raw / 3, method
-        assert 0.93 < metrics["coverage_95"] < 0.97, method
+    for kind in ("tau", "scale", "isotonic"):
+        metrics = fit_recalibration(kind, *val).metrics(*test)
+        assert metrics["calibration_error"] < raw / 3, kind
+        assert 0.93 < metrics["coverage_95"] < 0.97, kind
 
 
 def test_isotonic_keeps_the_variance_and_drops_the_gaussian_only_metrics() -> None:
@@ -48,12 +48,19 @@ def test_a_map_survives_the_checkpoint_round_trip() -> None:
     assert np.array_equal(again.pit(target, mean, var), recal.pit(target, mean, var))
 
 
+def test_a_map_stored_under_the_old_field_name_reads_back() -> None:
+    """Checkpoints written before the field was named `kind` hold it under "method"."""
+    recal = fit_recalibration("scale", *overconfident(500, 5))
+    old = {"method" if k == "kind" else k: v for k, v in recal.params().items()}
+    assert "kind" not in old and Recalibration.from_params(old) == recal
+
+
 def test_none_keeps_the_raw_variance_plus_the_fixed_tau() -> None:
     target, mean, var = overconfident(100, 7)
     recal = fit_recalibration("none", target, mean, var, tau_inv=2e-6)
     assert np.allclose(recal.variance(var), var + 2e-6)
 
 
-def test_an_unknown_method_names_the_key() -> None:
+def test_an_unknown_kind_names_the_key() -> None:
     with pytest.raises(ValueError, match="mc.recalibration must be one of"):
         fit_recalibration("platt", *overconfident(10, 8))

@@ -88,11 +88,11 @@ def test_recalibrations_side_by_side_and_the_chosen_one_in_the_checkpoint(make_c
         make_config("callbacks=model_checkpoint", "mc.recalibration=scale", "trainer.max_epochs=2")
     )
     section = record["recalibration"]
-    assert section["method"] == "scale" and set(section["by_method"]) == {"none", "tau", "scale", "isotonic"}
-    assert record["test"]["coverage_95"] == section["by_method"]["scale"]["test"]["coverage_95"]
-    scale = section["by_method"]["scale"]["params"]["var_scale"]
+    assert section["kind"] == "scale" and set(section["by_kind"]) == {"none", "tau", "scale", "isotonic"}
+    assert record["test"]["coverage_95"] == section["by_kind"]["scale"]["test"]["coverage_95"]
+    scale = section["by_kind"]["scale"]["params"]["var_scale"]
     assert record["test"]["sharpness"] == pytest.approx(
-        math.sqrt(scale) * section["by_method"]["none"]["test"]["sharpness"], rel=1e-6
+        math.sqrt(scale) * section["by_kind"]["none"]["test"]["sharpness"], rel=1e-6
     )
     module = load_module(record["checkpoint"])
-    assert module.recalibration.method == "scale" and module.recalibration.var_scale == pytest.approx(scale)
+    assert module.recalibration.kind == "scale" and module.recalibration.var_scale == pytest.approx(scale)

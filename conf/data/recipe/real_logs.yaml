@@ -1,6 +1,7 @@
 # @package _global_
 # Training length and schedule for recorded logs of a few thousand frames (docs/EXPERIMENTS.md, "Real
-# roads"): pulled in by every log source; command-line values still win (trainer.max_epochs=...).
+# roads"): the recipe of every log source (the files beside it named after one); train.py composes it,
+# command-line values still win (trainer.max_epochs=...).
 trainer:
   max_epochs: 20
 mc:

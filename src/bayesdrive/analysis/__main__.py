@@ -8,10 +8,11 @@ import sys
 from pathlib import Path
 
 from bayesdrive.analysis.claims import PAPER_CLAIMS, load_claims
-from bayesdrive.analysis.compare import METRICS, compare
+from bayesdrive.analysis.compare import compare
 from bayesdrive.analysis.ensemble import ensembles
 from bayesdrive.analysis.report import summary_paragraph, write_report
 from bayesdrive.errors import InputError
+from bayesdrive.metrics.registry import COMPARE
 
 
 def parser() -> argparse.ArgumentParser:
@@ -57,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         return ensemble_main(args)
     try:
         claims = load_claims(args.claims) if args.claims else PAPER_CLAIMS
-        metrics = [m.strip() for m in args.metrics.split(",") if m.strip()] if args.metrics else METRICS
+        metrics = [m.strip() for m in args.metrics.split(",") if m.strip()] if args.metrics else COMPARE
         comparison = compare(
             args.dirs, metrics=metrics, claims=claims, seed=args.seed, strict_claims=args.claims is not None
         )

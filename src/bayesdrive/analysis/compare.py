@@ -36,8 +36,6 @@ from bayesdrive.analysis.jobs import (
 )
 from bayesdrive.metrics.registry import COMPARE
 
-METRICS = COMPARE
-
 
 @dataclass
 class Comparison:
@@ -110,7 +108,7 @@ def pairwise(grouped: dict[str, list[Job]], metrics: Sequence[str], seed: int = 
 
 def compare(
     dirs: Sequence[str | Path],
-    metrics: Sequence[str] = METRICS,
+    metrics: Sequence[str] = COMPARE,
     claims: Sequence[Claim] = PAPER_CLAIMS,
     seed: int = 0,
     strict_claims: bool = False,
@@ -151,4 +149,4 @@ def compare(
     )
 
 
-__all__ = ["METRICS", "Comparison", "compare", "group_label", "pairwise"]
+__all__ = ["Comparison", "compare", "group_label", "pairwise"]

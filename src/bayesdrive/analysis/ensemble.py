@@ -33,7 +33,7 @@ from bayesdrive.analysis.jobs import (
 from bayesdrive.errors import ConfigError
 from bayesdrive.metrics import split_curves
 from bayesdrive.metrics.recalibration import Recalibration
-from bayesdrive.models.predictor import moments
+from bayesdrive.moments import mixture
 from bayesdrive.records import atomic_write, atomic_write_json
 
 SPLITS = ("val", "test")
@@ -45,9 +45,10 @@ def pooled(members: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     for m in members[1:]:
         if not (np.array_equal(m["index"], index) and np.array_equal(m["target"], target)):
             raise ConfigError("ensemble members predicted different frames (index or target differ)")
-    mean, spread = moments(np.stack([m["mean"] for m in members]))
-    variances = np.stack([m["var"] for m in members])
-    return {"index": index, "target": target, "mean": mean, "var": spread + variances.mean(0)}
+    mean, aleatoric, epistemic = mixture(
+        np.stack([m["mean"] for m in members]), np.stack([m["var"] for m in members])
+    )
+    return {"index": index, "target": target, "mean": mean, "var": aleatoric + epistemic}
 
 
 def split_record(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -95,6 +96,7 @@ def assemble(members: Sequence[Job]) -> tuple[dict[str, Any], dict[str, dict[str
         "seed": None,
         "config_hash": hashlib.sha256(f"ensemble:{hashes}".encode()).hexdigest()[:12],
         "version": first.get("version"),
+        "method": first.get("method"),  # the members' uncertainty method (None in records older than it)
         "dropout": first.get("dropout"),
         "ensemble": {
             "members": [str(j.path) for j in members],

@@ -6,7 +6,6 @@ Returns (file name, caption) per figure written; figures whose inputs the sweep 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +18,6 @@ from bayesdrive.analysis.jobs import Job
 from bayesdrive.metrics.registry import HEATMAP
 
 MAX_GROUPS = 10  # overlay at most this many groups in one figure
-HEATMAP_METRICS = HEATMAP
 KEEP_CONV, KEEP_FC = "dropout.keep_prob.conv", "dropout.keep_prob.fc"
 SPLIT = "test"
 
@@ -120,39 +118,23 @@ def curve_figures(comp: Comparison, w: _Writer) -> None:
         )
 
 
-def _eval_groups(comp: Comparison, get: Callable[[dict[str, Any]], tuple[list, list]]) -> tuple[list, dict]:
-    by_group: dict[str, list] = {}
-    grid: list = []
+def evaluation_groups(comp: Comparison) -> dict[str, list[dict[str, Any]]]:
+    """The evaluations' checkpoint entries by the group of the job each checkpoint was trained in."""
+    out: dict[str, list[dict[str, Any]]] = {}
     for ev in comp.evaluations:
         g = comp.group_of(ev.get("job_dir"))
-        if g is None:
-            continue
-        x, y = get(ev)
-        if grid and list(x) != grid:
-            continue  # evaluations of one report share a grid; others are left out
-        grid = list(x)
-        by_group.setdefault(g, []).append([math.nan if v is None else v for v in y])
-    return grid, {g: np.asarray(v, dtype=np.float64) for g, v in by_group.items()}
+        if g is not None:
+            out.setdefault(g, []).append(ev)
+    return out
 
 
 def evaluation_figures(comp: Comparison, w: _Writer) -> None:
-    for metric in ("rmse", "nll", "calibration_error"):
-        grid, groups = _eval_groups(comp, lambda e, m=metric: (e["t"]["grid"], e["t"]["metrics"][m]))
-        if groups:
-            w.save(
-                figures.metric_curve(grid, groups, "T (MC samples)", metric, log_x=True),
-                f"t_curve_{metric}.png",
-                f"(g) {metric} against T from one draw per checkpoint (prefixes).",
-            )
-    for key in ("rmse", "human_share"):
-        grid, groups = _eval_groups(comp, lambda e, k=key: (e["kappa"]["kappa"], e["kappa"][k]))
-        if groups:
-            x = np.where(np.asarray(grid) > 0, grid, np.nan)
-            w.save(
-                figures.metric_curve(x, groups, "kappa (Var in units of label_scale$^2$)", key, log_x=True),
-                f"kappa_curve_{key}.png",
-                f"(g) Blended command {key} against kappa, simulated human (kappa = 0 is off the log axis).",
-            )
+    captions = {
+        "t": "(g) {} against T from one draw per checkpoint (prefixes).",
+        "kappa": "(g) Blended command {} against kappa, simulated human (kappa = 0 is off the log axis).",
+    }
+    for (curve, name), fig in figures.evaluation_curves(evaluation_groups(comp)).items():
+        w.save(fig, f"{curve}_curve_{name}.png", captions[curve].format(name))
 
 
 def heatmap_figures(comp: Comparison, w: _Writer) -> None:
@@ -166,7 +148,7 @@ def heatmap_figures(comp: Comparison, w: _Writer) -> None:
         rest = ", ".join(f"{k}={v}" for k, v in f.items() if k not in (KEEP_CONV, KEEP_FC))
         strata.setdefault(rest, []).append(g)
     for rest, members in strata.items():
-        for metric in HEATMAP_METRICS:
+        for metric in HEATMAP:
             grid = np.full((len(rows), len(cols)), np.nan)
             for g in members:
                 f = comp.factors[g]

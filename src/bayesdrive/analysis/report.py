@@ -6,7 +6,6 @@ Both documents are rendered from one list of blocks, so they always say the same
 from __future__ import annotations
 
 import base64
-import csv
 import html
 import json
 import math
@@ -20,7 +19,7 @@ import numpy as np
 from bayesdrive.analysis.compare import Comparison
 from bayesdrive.analysis.plots import draw_all
 from bayesdrive.analysis.stamp import stamp
-from bayesdrive.records import atomic_write_json
+from bayesdrive.records import atomic_write_json, write_csv
 
 WIDE_MAX_GROUPS = 6  # more groups: one row per (group, metric) instead of one column per group
 MD_MAX_TESTS = 60  # more pairwise tests: the Markdown keeps the significant ones, the CSV has all
@@ -377,16 +376,9 @@ def to_html(content: list[Block], folder: Path) -> str:
     )
 
 
-def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(header)
-        writer.writerows(rows)
-
-
 def write_tables(comp: Comparison, out: Path) -> None:
     names = sorted(set().union(*comp.factors.values())) if comp.factors else []
-    _write_csv(
+    write_csv(
         out / "summary.csv",
         ["group", *names, "metric", "n", "mean", "std", "ci_lo", "ci_hi"],
         [
@@ -400,9 +392,9 @@ def write_tables(comp: Comparison, out: Path) -> None:
             for m in comp.metrics
         ],
     )
-    _write_csv(out / "tests.csv", list(TEST_COLUMNS), [[t[c] for c in TEST_COLUMNS] for t in comp.tests])
-    _write_csv(out / "jobs.csv", ["job", "status", "seed", "overrides", "error"], job_rows(comp))
-    _write_csv(
+    write_csv(out / "tests.csv", list(TEST_COLUMNS), [[t[c] for c in TEST_COLUMNS] for t in comp.tests])
+    write_csv(out / "jobs.csv", ["job", "status", "seed", "overrides", "error"], job_rows(comp))
+    write_csv(
         out / "verdicts.csv",
         list(VERDICT_COLUMNS),
         [[v.get(k, "") for k in VERDICT_COLUMNS] for v in comp.verdicts],

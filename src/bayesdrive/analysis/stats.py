@@ -104,7 +104,7 @@ def paired_t(d: ArrayLike) -> tuple[float, float]:
 
 
 def wilcoxon(d: ArrayLike) -> tuple[float, float]:
-    """Wilcoxon signed-rank W of the differences and its two-sided p (scipy's method choice: exact for
+    """Wilcoxon signed-rank W of the differences and its two-sided p (scipy chooses how: exact for
     small n without ties or zeros); NaN when there is no difference at all."""
     d = _values(d)
     if not len(d) or np.all(d == 0):

@@ -26,8 +26,8 @@ from bayesdrive.control.plots import animation, trajectory_plot
 from bayesdrive.control.replay import replay_job
 from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
-from bayesdrive.errors import ConfigError
-from bayesdrive.records import atomic_write_json, job_record
+from bayesdrive.errors import ConfigError, unwrapped_input_errors
+from bayesdrive.records import atomic_write, atomic_write_json, job_record
 from bayesdrive.tracking.jobs import log_job
 
 log = logging.getLogger(__name__)
@@ -63,6 +63,7 @@ def build_rule(cfg: DictConfig, perception: Perception) -> ShareRule:
     return ShareRule(kappa=float(c.kappa), mode=str(c.share), var_unit=unit)
 
 
+@unwrapped_input_errors()
 def drive(cfg: DictConfig) -> dict[str, Any]:
     """Run the job described by `cfg`; returns the record written to `metrics.json`."""
     validate_drive(cfg)
@@ -110,7 +111,7 @@ def episode_job(
     status = "completed" if metrics["steps"] == planned else "aborted"
     files = {"trace": "trace.npz"}
     out.mkdir(parents=True, exist_ok=True)
-    np.savez(out / "trace.npz", **trace)
+    atomic_write(out / "trace.npz", lambda f: np.savez(f, **trace))
     if cfg.output.plot:
         trajectory_plot(out / "trajectory.png", road, trace, float(sim.half_width_m), float(sim.departure_m))
         files["plot"] = "trajectory.png"

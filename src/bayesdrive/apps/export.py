@@ -16,10 +16,12 @@ import os
 from pathlib import Path
 
 import torch
+from hydra.errors import InstantiationException
 from omegaconf import DictConfig
 from torch import nn
 
-from bayesdrive.errors import ConfigError
+from bayesdrive.config import EXPORT_FORMATS, validate_export
+from bayesdrive.errors import ConfigError, check, input_error, unwrapped_input_errors
 from bayesdrive.mc.sampling import declared_layers, factored_applies, prepared_weights, sampled_forward
 from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics.recalibration import scaled_variance
@@ -27,7 +29,6 @@ from bayesdrive.models.checkpoints import load_predictor
 from bayesdrive.models.predictor import Predictor
 from bayesdrive.records import atomic_path
 
-FORMATS = ("onnx", "torchscript")
 SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}
 
 
@@ -50,12 +51,11 @@ class MCPredictor(nn.Module):
         super().__init__()
         if declared_layers(net) is None:
             name = type(net).__name__
-            raise ValueError(f"export needs a network that declares its blocks (mc_layers), got {name}")
-        if samples < 1:
-            raise ValueError(f"samples must be >= 1, got {samples}")
+            raise ConfigError(f"ckpt: export needs a network declaring its blocks (mc_layers), got {name}")
+        check(samples >= 1, "samples", ">= 1", samples)
         self.input_shape = tuple(int(v) for v in getattr(net, "input_shape", ()))
         if len(self.input_shape) != 3:
-            raise ValueError("export needs the network's input_shape (C, H, W)")
+            raise ConfigError("ckpt: export needs the network's input_shape (C, H, W)")
         self.net = copy.deepcopy(net).float().eval()
         self.layers = declared_layers(self.net)
         self.factored = factored_applies([la for la in self.layers if isinstance(la.op, nn.Conv2d)])
@@ -89,8 +89,7 @@ def export_model(predictor: Predictor, samples: int | None = None) -> MCPredicto
 
 def export(model: MCPredictor, path: str | os.PathLike, fmt: str, opset: int = 17) -> Path:
     """Write `model` as ONNX or TorchScript; the file appears only once complete (atomic rename)."""
-    if fmt not in FORMATS:
-        raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    check(fmt in EXPORT_FORMATS, "format", f"one of {', '.join(EXPORT_FORMATS)}", fmt)
     path = Path(path)
     example = torch.zeros(2, *model.input_shape)
     with atomic_path(path) as tmp:
@@ -110,17 +109,16 @@ def export(model: MCPredictor, path: str | os.PathLike, fmt: str, opset: int = 1
     return path
 
 
+@unwrapped_input_errors()
 def export_checkpoint(cfg: DictConfig) -> Path:
     """`python export.py`: check the config, rebuild the checkpoint's module, write its MC predictor."""
-    if cfg.format not in FORMATS:
-        raise ConfigError(f"format must be one of {', '.join(FORMATS)}, got {cfg.format!r}")
-    if cfg.samples is not None and int(cfg.samples) < 1:
-        raise ConfigError(f"samples must be >= 1, got {cfg.samples}")
+    validate_export(cfg)
     if not Path(cfg.ckpt).is_file():
         raise ConfigError(f"ckpt {cfg.ckpt} is not a file")
     try:
         model = export_model(load_predictor(cfg.ckpt), cfg.samples)
-    except (ValueError, KeyError, RuntimeError) as err:
-        raise ConfigError(f"ckpt {cfg.ckpt}: {err}") from err
+    except (ValueError, KeyError, RuntimeError, InstantiationException) as err:  # a config it cannot rebuild
+        reason = " ".join(str(input_error(err) or err).split())
+        raise ConfigError(f"ckpt {cfg.ckpt}: {reason}") from err
     out = Path(cfg.output or Path(cfg.paths.output_dir) / f"steering_mc{SUFFIX[cfg.format]}")
     return export(model, out, cfg.format, opset=int(cfg.opset))

@@ -7,8 +7,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from bayesdrive.metrics.registry import PARTS
-from bayesdrive.metrics.registry import SUMMARY as SUMMARY_METRICS
+from bayesdrive.metrics.registry import BASELINES, CONVERGENCE, PARTS, SUMMARY
 
 
 def _fmt(value: Any) -> str:
@@ -21,19 +20,21 @@ def _fmt(value: Any) -> str:
 
 def print_summary(record: dict[str, Any], console: Console | None = None) -> None:
     console = console or Console()
-    table = Table(
-        title=f"bayesdrive: dropout={record.get('dropout')} seed={record['seed']} status={record['status']}"
+    title = (
+        f"bayesdrive: method={record.get('method')} dropout={record.get('dropout')} "
+        f"seed={record['seed']} status={record['status']}"
     )
+    table = Table(title=title)
     table.add_column("metric")
     splits = [s for s in ("val", "test") if record.get(s)]
     for split in splits:
         table.add_column(split, justify="right")
     baselines = record.get("baselines", {})
-    for key in SUMMARY_METRICS + tuple(k for k in PARTS if any(k in record[s] for s in splits)):
+    for key in SUMMARY + tuple(k for k in PARTS if any(k in record[s] for s in splits)):
         table.add_row(key, *(_fmt(record[s].get(key)) for s in splits))
-    for key in ("rmse_zero", "rmse_mean"):
+    for key in BASELINES:
         table.add_row(f"baseline {key}", *(_fmt(baselines.get(s, {}).get(key)) for s in splits))
     conv = record.get("convergence", {})
-    for key in ("epochs_to_converge", "best_val_loss", "val_loss_auc"):
+    for key in CONVERGENCE:
         table.add_row(key, _fmt(conv.get(key)), *([""] * (len(splits) - 1)))
     console.print(table)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import importlib
 import logging
 import time
 from collections.abc import Iterator, Sequence
@@ -22,11 +23,13 @@ from bayesdrive.config import validate
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.report import data_sections
 from bayesdrive.distributed import is_rank_zero
+from bayesdrive.errors import input_error
 from bayesdrive.mc.sampling import resolve_precision
+from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics import convergence_summary
 from bayesdrive.models import SteeringModule
 from bayesdrive.models.checkpoints import store_recalibration
-from bayesdrive.records import atomic_write_json, job_record
+from bayesdrive.records import atomic_write, atomic_write_json, job_record
 from bayesdrive.tracking import finish_runs
 
 log = logging.getLogger(__name__)
@@ -61,8 +64,8 @@ def _best_checkpoint(trainer: pl.Trainer) -> str | None:
 def _save_predictions(output_dir: Path, results: dict[str, dict[str, Any]]) -> None:
     folder = output_dir / "predictions"
     folder.mkdir(parents=True, exist_ok=True)
-    for split, result in results.items():
-        np.savez(folder / f"{split}.npz", **result["arrays"])
+    for split, result in results.items():  # atomic: `analysis ensemble` may be reading them back
+        atomic_write(folder / f"{split}.npz", lambda f, arrays=result["arrays"]: np.savez(f, **arrays))
 
 
 # The one place that maps an exception escaping a job to the status its record gets; anything else is
@@ -95,9 +98,25 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         validate(cfg)
         return _train(cfg, output_dir, started)
     except Exception as err:
+        cause = input_error(err)  # a constructor's ConfigError, not Hydra's wrapping of it
         if is_rank_zero():  # a DDP child rank's failure must not replace rank 0's record
-            atomic_write_json(output_dir / "metrics.json", _failure_record(cfg, err, started))
+            atomic_write_json(output_dir / "metrics.json", _failure_record(cfg, cause or err, started))
+        if cause is not None and cause is not err:
+            raise cause from None
         raise
+
+
+def method_name(cfg: DictConfig) -> str | None:
+    """The uncertainty method's `name` read off its class, nothing built: a job that failed before (or
+    while) its method was built still says which it was. None where `method._target_` names no class."""
+    if cfg.get("method") is None:
+        return MCDropout.name  # the module's default
+    module, _, attr = str(OmegaConf.select(cfg, "method._target_")).rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(module), attr, None)
+    except (ImportError, ValueError):  # ValueError: a target without a module
+        return None
+    return cls.name if isinstance(cls, type) and issubclass(cls, Method) else None
 
 
 def _failure_record(cfg: DictConfig, err: BaseException, started: float) -> dict[str, Any]:
@@ -105,6 +124,7 @@ def _failure_record(cfg: DictConfig, err: BaseException, started: float) -> dict
     return job_record(
         cfg,
         failure_status(err),
+        method=method_name(cfg),
         dropout=OmegaConf.select(cfg, "dropout.kind"),
         error=message,
         runtime_s=round(time.time() - started, 2),
@@ -148,6 +168,7 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
     record = job_record(
         cfg,
         status,
+        method=model.method.name,
         dropout=cfg.dropout.kind,
         val=(results.get("val") or {}).get("metrics", {}),
         test=(results.get("test") or {}).get("metrics", {}),
@@ -189,12 +210,12 @@ def _timing_section(timing: dict[str, float], results: dict[str, dict[str, Any]]
 
 def _recalibration_section(model: SteeringModule) -> dict[str, Any]:
     """The map in use and, fitted on the same validation split, every map's val/test metrics side by side."""
-    by_method = {
-        m: {"params": r.params() | {"knots": None}}
-        | {s: res["recalibrated"][m] for s, res in model.results.items()}
-        for m, r in model.recalibrations.items()
+    by_kind = {
+        k: {"params": r.params() | {"knots": None}}
+        | {s: res["recalibrated"][k] for s, res in model.results.items()}
+        for k, r in model.recalibrations.items()
     }
-    return {"method": model.recalibration.method, "fitted_on": "val", "by_method": by_method}
+    return {"kind": model.recalibration.kind, "fitted_on": "val", "by_kind": by_kind}
 
 
 def metric_value(record: dict[str, Any], name: str | Sequence[str]) -> float | list[float | None] | None:

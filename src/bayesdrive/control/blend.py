@@ -14,17 +14,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bayesdrive.errors import ConfigError
+from bayesdrive.errors import check
 
 SHARE_MODES = ("variance", "sigma", "smooth")
 
 
 def human_share(var: ArrayLike, kappa: float, mode: str = "variance") -> np.ndarray:
     """The human's share s of the command: grows with the network's predictive variance."""
-    if not kappa >= 0:
-        raise ValueError(f"control.kappa must be >= 0, got {kappa}")
-    if mode not in SHARE_MODES:
-        raise ValueError(f"control.share must be one of {', '.join(SHARE_MODES)}, got {mode!r}")
+    check(kappa >= 0, "control.kappa", ">= 0 (inf for human only)", kappa)
+    check(mode in SHARE_MODES, "control.share", f"one of {', '.join(SHARE_MODES)}", mode)
     var = np.maximum(np.asarray(var, dtype=np.float64), 0.0)
     if math.isinf(kappa):
         return np.ones_like(var)
@@ -37,32 +35,23 @@ def human_share(var: ArrayLike, kappa: float, mode: str = "variance") -> np.ndar
     return np.clip(kappa * var, 0.0, 1.0)
 
 
-def blend(
-    u_net: ArrayLike, u_human: ArrayLike, var: ArrayLike, kappa: float, mode: str = "variance"
-) -> np.ndarray:
-    s = human_share(var, kappa, mode)
-    return (1.0 - s) * np.asarray(u_net, dtype=np.float64) + s * np.asarray(u_human, dtype=np.float64)
-
-
 @dataclass(frozen=True)
 class ShareRule:
     """s from a variance in (1/m)^2: the variance is first expressed in `var_unit`, so kappa is unitless.
 
-    `var_unit` defaults to the square of the network's label scale (the RMS road curvature it was
-    trained on): Var = var_unit means the network is as unsure as the signal is large.
+    `var_unit` has no default: the apps pass the square of the network's label scale (the RMS road
+    curvature it was trained on), so Var = var_unit means the network is as unsure as the signal is
+    large; a silent 1.0 would read kappa in m^2 instead.
     """
 
     kappa: float
+    var_unit: float
     mode: str = "variance"
-    var_unit: float = 1.0
 
     def __post_init__(self) -> None:
-        if not self.kappa >= 0:
-            raise ConfigError(f"control.kappa must be >= 0 (inf for human only), got {self.kappa!r}")
-        if self.mode not in SHARE_MODES:
-            raise ConfigError(f"control.share must be one of {', '.join(SHARE_MODES)}, got {self.mode!r}")
-        if not self.var_unit > 0:
-            raise ConfigError(f"control.var_unit must be > 0, got {self.var_unit!r}")
+        check(self.kappa >= 0, "control.kappa", ">= 0 (inf for human only)", self.kappa)
+        check(self.mode in SHARE_MODES, "control.share", f"one of {', '.join(SHARE_MODES)}", self.mode)
+        check(self.var_unit > 0, "control.var_unit", "> 0", self.var_unit)
 
     @property
     def policy(self) -> str:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from bayesdrive.errors import ConfigError
+from bayesdrive.errors import ConfigError, check, input_error
 
 
 @dataclass(frozen=True)
@@ -37,8 +37,7 @@ class LaneFeedback:
 
     def __post_init__(self) -> None:
         for key in ("omega_n", "zeta"):
-            if not getattr(self, key) >= 0:
-                raise ConfigError(f"feedback.{key} must be >= 0, got {getattr(self, key)!r}")
+            check(getattr(self, key) >= 0, f"control.feedback.{key}", ">= 0", getattr(self, key))
 
     def correction(self, offset: float, yaw: float, speed: float) -> float:
         """Curvature (1/m) that steers back: offset e (m, + = left of centre), yaw psi (rad, + = left)."""
@@ -60,10 +59,8 @@ class SimulatedHuman:
 
     def __post_init__(self) -> None:
         for key in ("noise_std", "reaction_s", "lapse_rate_hz", "preview_s"):
-            if not getattr(self, key) >= 0:
-                raise ConfigError(f"human.{key} must be >= 0, got {getattr(self, key)!r}")
-        if not self.lapse_s > 0:
-            raise ConfigError(f"human.lapse_s must be > 0, got {self.lapse_s!r}")
+            check(getattr(self, key) >= 0, f"human.{key}", ">= 0", getattr(self, key))
+        check(self.lapse_s > 0, "human.lapse_s", "> 0", self.lapse_s)
         self.reset(0.05, 0)
 
     def reset(self, dt: float, seed: int) -> None:
@@ -108,5 +105,7 @@ def build_human(node: Any) -> SimulatedHuman:
     try:
         return hydra.utils.instantiate(node)
     except Exception as err:  # instantiate wraps the ConfigError of the dataclass
-        cause = err.__cause__ if isinstance(err.__cause__, ConfigError) else err
-        raise ConfigError(str(cause)) from err
+        cause = input_error(err)
+        if cause is None:
+            raise ConfigError("human: " + " ".join(str(err).split())) from err
+        raise cause from None

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bayesdrive.metrics.uncertainty import rmse
+
 INTERVENTION_PENALTY_S = 6.0
 
 
@@ -34,7 +36,6 @@ def episode_metrics(
     km = max(float(trace["end_s"]), 1e-9) / 1000.0
     departures, departure_starts = count_runs(np.abs(e) > departure_m)
     interventions, _ = count_runs(share > intervention_threshold, intervention_steps)
-    err = trace["mean"] - trace["k_road"]
     return {
         "steps": steps,
         "elapsed_s": round(elapsed, 3),
@@ -48,7 +49,7 @@ def episode_metrics(
         "interventions": interventions,
         "interventions_per_km": interventions / km,
         "autonomy": max(0.0, 1.0 - interventions * INTERVENTION_PENALTY_S / elapsed) if steps else None,
-        "perception_rmse": float(np.sqrt(np.mean(err**2))) if steps else None,
+        "perception_rmse": rmse(trace["k_road"], trace["mean"]) if steps else None,
         "mean_var": float(np.mean(trace["var"])) if steps else None,
     }
 

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from bayesdrive.data.preprocess import to_color
-from bayesdrive.errors import ConfigError
+from bayesdrive.errors import ConfigError, check
 from bayesdrive.models.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
@@ -49,10 +49,8 @@ class OraclePerception:
 
     def __post_init__(self) -> None:
         for name, value in self.var.items():
-            if not value >= 0:
-                raise ConfigError(f"perception.oracle.var.{name} must be >= 0, got {value!r}")
-        if not self.correlation_s >= 0:
-            raise ConfigError(f"perception.oracle.correlation_s must be >= 0, got {self.correlation_s!r}")
+            check(value >= 0, f"perception.oracle.var.{name}", ">= 0", value)
+        check(self.correlation_s >= 0, "perception.oracle.correlation_s", ">= 0", self.correlation_s)
         self.reset(0, 0.05)
 
     def reset(self, seed: int, dt: float) -> None:
@@ -88,8 +86,7 @@ class NetworkPerception:
         color: str = "rgb",
         uncertainty: str = "total",
     ) -> None:
-        if samples < 1:
-            raise ConfigError(f"mc.samples must be >= 1, got {samples!r}")
+        check(samples >= 1, "mc.samples", ">= 1", samples)
         self.part = None if uncertainty == "total" else f"{uncertainty}_var"
         if self.part is not None and self.part not in predictor.method.parts:
             raise ConfigError(

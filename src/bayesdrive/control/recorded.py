@@ -18,6 +18,7 @@ import numpy as np
 from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.metrics import count_runs
+from bayesdrive.metrics.uncertainty import rmse
 
 FALLBACK_DT = 0.05  # s, for a drive whose time stamps say nothing (one frame, or all equal)
 
@@ -51,11 +52,14 @@ def kappa_rows(
     var: np.ndarray,
     human: np.ndarray,
     kappas: Sequence[float],
+    *,
+    var_unit: float,
     mode: str = "variance",
-    var_unit: float = 1.0,
     intervention: tuple[float, int] | None = None,
 ) -> list[dict[str, Any]]:
     """Per kappa: RMSE/MAE of the blended command against the recorded one, mean share, interventions.
+
+    `var_unit` (1/m)^2 is required, as in `ShareRule`: kappa is unitless only against the label scale^2.
 
     `rmse_same_effort` blends with the constant share mean(s) instead: where the variance tells which frames
     to hand over, `rmse` is below it; where it does not, the uncertainty bought nothing over a fixed split.
@@ -69,16 +73,12 @@ def kappa_rows(
         row = {
             "kappa": rule.kappa,
             "policy": rule.policy,
-            "rmse": rmse(u, target),
+            "rmse": rmse(target, u),
             "mae": float(np.mean(np.abs(u - target))),
             "mean_share": float(np.mean(s)),
-            "rmse_same_effort": rmse(fixed, target),
+            "rmse_same_effort": rmse(target, fixed),
         }
         if intervention is not None:
             row["interventions"] = count_runs(s > intervention[0], intervention[1])[0]
         rows.append(row)
     return rows
-
-
-def rmse(u: np.ndarray, target: np.ndarray) -> float:
-    return float(np.sqrt(np.mean((u - target) ** 2)))

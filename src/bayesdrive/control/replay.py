@@ -25,7 +25,7 @@ from bayesdrive.data.conditions import condition_names
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.frames import FrameSet
 from bayesdrive.errors import ConfigError
-from bayesdrive.records import atomic_write_json, job_record
+from bayesdrive.records import atomic_write, atomic_write_json, job_record
 from bayesdrive.seeding import derived_seed
 from bayesdrive.tracking.jobs import log_job
 
@@ -83,11 +83,13 @@ def replay_job(
     )
     kappas = [float(k) for k in cfg.replay.kappas]
     inter = cfg.control.intervention
+    intervention = (float(inter.threshold), int(inter.steps))
     rows = kappa_rows(
-        target, mean, var, u_human, kappas, rule.mode, unit, (float(inter.threshold), int(inter.steps))
+        target, mean, var, u_human, kappas, var_unit=unit, mode=rule.mode, intervention=intervention
     )
     out.mkdir(parents=True, exist_ok=True)
-    np.savez(out / "replay.npz", target=target, mean=mean, var=var, human=u_human)
+    arrays = {"target": target, "mean": mean, "var": var, "human": u_human}
+    atomic_write(out / "replay.npz", lambda f: np.savez(f, **arrays))
     replay_plot(out / "replay.png", rows)
     record = job_record(
         cfg,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
-from bayesdrive.errors import ConfigError
+from bayesdrive.errors import ConfigError, check
 
 ROADS = ("rural", "highway", "unmarked")
 TIMES = ("day", "dusk", "night")
@@ -32,10 +32,8 @@ class Conditions:
 
     def __post_init__(self) -> None:
         for key, allowed in (("road", ROADS), ("time", TIMES), ("weather", WEATHERS)):
-            if getattr(self, key) not in allowed:
-                raise ValueError(
-                    f"condition {key} must be one of {', '.join(allowed)}, got {getattr(self, key)!r}"
-                )
+            value = getattr(self, key)
+            check(value in allowed, f"data.source.conditions.{key}", f"one of {', '.join(allowed)}", value)
 
     @property
     def plain(self) -> bool:
@@ -94,12 +92,12 @@ def draw_conditions(mix: Mapping[str, object], rng: np.random.Generator) -> Cond
         probs = dict(mix.get(key) or {names[0]: 1.0})  # type: ignore[call-overload]
         unknown = set(probs) - set(names)
         if unknown:
-            raise ValueError(
+            raise ConfigError(
                 f"data.source.conditions.{key}: unknown {sorted(unknown)}; allowed {', '.join(names)}"
             )
         p = np.array([float(probs.get(n, 0.0)) for n in names])
         if p.sum() <= 0 or (p < 0).any():
-            raise ValueError(f"data.source.conditions.{key} needs non-negative weights with a positive sum")
+            raise ConfigError(f"data.source.conditions.{key} needs non-negative weights with a positive sum")
         picked[key] = names[int(rng.choice(len(names), p=p / p.sum()))]
     for key in ("shadows", "vehicle_ahead"):
         picked[key] = bool(rng.random() < float(mix.get(key, 0.0) or 0.0))  # type: ignore[arg-type]

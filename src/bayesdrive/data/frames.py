@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bayesdrive.errors import DataError
+
 SPLITS = ("train", "val", "test")
 
 
@@ -32,7 +34,7 @@ class FrameSet:
                 raise ValueError(f"FrameSet.{name} has {len(getattr(self, name))} rows, images have {n}")
         bad = np.flatnonzero(~np.isfinite(self.labels))
         if bad.size:
-            raise ValueError(f"label of frame {int(bad[0])} is not finite ({self.labels[bad[0]]})")
+            raise DataError(f"label of frame {int(bad[0])} is not finite ({self.labels[bad[0]]})")
 
     def indices(self, split: str) -> np.ndarray:
         return np.flatnonzero(self.split == split)

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image
 
+from bayesdrive.errors import ConfigError, check
+
 # BT.601 full-range RGB -> YUV (U, V offset by 128 so they fit uint8).
 _YUV = np.array([[0.299, 0.587, 0.114], [-0.168736, -0.331264, 0.5], [0.5, -0.418688, -0.081312]])
 
@@ -29,8 +31,8 @@ class Preprocess:
     width: int = 200
 
     def __post_init__(self) -> None:
-        if self.crop_top < 0 or self.crop_bottom < 0:
-            raise ValueError(f"crop rows must be >= 0, got top {self.crop_top}, bottom {self.crop_bottom}")
+        for key in ("crop_top", "crop_bottom"):
+            check(getattr(self, key) >= 0, f"data.source.preprocess.{key}", ">= 0", getattr(self, key))
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
         h, w = image.shape[:2]
@@ -57,4 +59,4 @@ def to_color(image: np.ndarray, color: str) -> np.ndarray:
     if color == "yuv":
         yuv = image.astype(np.float32) @ _YUV.T.astype(np.float32) + np.array([0, 128, 128], np.float32)
         return np.clip(np.rint(yuv), 0, 255).astype(np.uint8)
-    raise ValueError(f"data.color must be rgb or yuv, got {color!r}")
+    raise ConfigError(f"data.color must be rgb or yuv, got {color!r}")

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bayesdrive.data.frames import SPLITS
+from bayesdrive.errors import check
 from bayesdrive.seeding import derived_seed
 
 GAP = "gap"
@@ -36,20 +37,17 @@ class SplitSpec:
     fold: int = 0
 
     def __post_init__(self) -> None:
-        if self.by not in ("drive", "time"):
-            raise ValueError(f"data split.by must be drive or time, got {self.by!r}")
+        key = "data.source.split"
+        check(self.by in ("drive", "time"), f"{key}.by", "drive or time", self.by)
         r = np.asarray(self.ratios, dtype=float)
-        if r.shape != (3,) or (r < 0).any() or r.sum() <= 0:
-            raise ValueError(f"data split.ratios must be 3 non-negative numbers, got {list(self.ratios)}")
-        if self.block_s <= 0 or self.gap_s < 0:
-            raise ValueError(f"data split needs block_s > 0 and gap_s >= 0, got {self.block_s}, {self.gap_s}")
+        ok = r.shape == (3,) and bool((r >= 0).all()) and r.sum() > 0
+        check(ok, f"{key}.ratios", "3 non-negative numbers with a positive sum", list(self.ratios))
+        check(self.block_s > 0, f"{key}.block_s", "> 0", self.block_s)
+        check(self.gap_s >= 0, f"{key}.gap_s", ">= 0", self.gap_s)
         if self.folds:
-            if self.by != "time" or self.folds < 3:
-                raise ValueError(
-                    f"data split.folds needs by=time and folds >= 3, got {self.by}, {self.folds}"
-                )
-            if not 0 <= self.fold < self.folds:
-                raise ValueError(f"data split.fold must be in [0, {self.folds - 1}], got {self.fold}")
+            check(self.folds >= 3, f"{key}.folds", "0 or >= 3", self.folds)
+            check(self.by == "time", f"{key}.by", "time with folds >= 3", self.by)
+            check(0 <= self.fold < self.folds, f"{key}.fold", f"in [0, {self.folds - 1}]", self.fold)
 
 
 def _assign_units(sizes: np.ndarray, ratios: np.ndarray, seed: int, tag: str) -> np.ndarray:

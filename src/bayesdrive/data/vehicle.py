@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bayesdrive.errors import ConfigError, check
+
 LABEL_KINDS = ("curvature", "wheel_angle_rad", "wheel_angle_deg", "normalised")
 
 
@@ -26,8 +28,7 @@ class Vehicle:
 
     def __post_init__(self) -> None:
         for key in ("steering_ratio", "wheelbase_m", "max_wheel_angle_deg"):
-            if not float(getattr(self, key)) > 0:
-                raise ValueError(f"vehicle.{key} must be > 0, got {getattr(self, key)!r}")
+            check(float(getattr(self, key)) > 0, f"vehicle.{key}", "> 0", getattr(self, key))
 
     def curvature_from_road_wheel(self, delta_rad: np.ndarray | float) -> np.ndarray:
         return np.tan(np.asarray(delta_rad, dtype=np.float64)) / self.wheelbase_m
@@ -51,4 +52,6 @@ class Vehicle:
             return self.curvature_from_wheel(np.radians(v))
         if kind == "normalised":
             return self.curvature_from_road_wheel(v * np.radians(self.max_wheel_angle_deg))
-        raise ValueError(f"label kind must be one of {', '.join(LABEL_KINDS)}, got {kind!r}")
+        raise ConfigError(
+            f"data.source.reader.label_kind must be one of {', '.join(LABEL_KINDS)}, got {kind!r}"
+        )

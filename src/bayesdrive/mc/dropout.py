@@ -13,6 +13,8 @@ from collections.abc import Iterator
 import torch
 from torch import nn
 
+from bayesdrive.errors import ConfigError
+
 KINDS = ("element", "spatial", "gaussian", "gaussian_spatial", "none")
 
 
@@ -28,7 +30,7 @@ class StochasticDropout(nn.Module):
     def __init__(self, keep_prob: float) -> None:
         super().__init__()
         if not 0.0 < keep_prob <= 1.0:
-            raise ValueError(f"keep_prob must be in (0, 1], got {keep_prob}")
+            raise ConfigError(f"dropout.keep_prob must be in (0, 1], got {keep_prob}")
         self.keep_prob = float(keep_prob)
         self.mc_active = False
         self.warmup = 1.0
@@ -144,7 +146,7 @@ def make_dropout(kind: str, keep_prob: float, spatial_input: bool) -> nn.Module:
         return GaussianDropout(keep_prob)
     if kind == "gaussian_spatial":
         return SpatialGaussianDropout(keep_prob)
-    raise ValueError(f"dropout.kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    raise ConfigError(f"dropout.kind must be one of {', '.join(KINDS)}, got {kind!r}")
 
 
 def stochastic_layers(model: nn.Module) -> list[StochasticDropout]:

@@ -4,8 +4,8 @@ Frames are processed in chunks of at most `chunk` stochastic passes; within a ch
 repeated T times (frame-major: row `b * T + t` is pass t of frame b) and each row gets its own masks.
 For a network that declares its blocks (`mc_layers()`: conv/ReLU/noise blocks, then linear/ReLU/noise
 blocks, as SteeringNet does) the passes run as a functional forward with explicit dtype and masks drawn
-in float32 in a fixed order, so every method and precision sees the same masks from the same seed.
-Methods:
+in float32 in a fixed order, so every algorithm and precision sees the same masks from the same seed.
+Algorithms (`mc.algorithm`):
 
 - `batched`: the first convolution (deterministic) runs once per frame, every later layer on all rows.
 - `factored`: with per-channel (spatial) noise on conv1's output, conv2 of a masked input is the
@@ -31,10 +31,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from bayesdrive.errors import ConfigError
 from bayesdrive.mc.dropout import StochasticDropout, mc_dropout
 
 log = logging.getLogger(__name__)
-METHODS = ("auto", "batched", "factored")
+ALGORITHMS = ("auto", "batched", "factored")
 
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
@@ -46,7 +47,7 @@ def resolve_precision(precision: str, device: torch.device) -> torch.dtype | Non
     if precision == "fp16":
         return torch.float16
     if precision != "auto":
-        raise ValueError(f"mc.precision must be auto, fp32, bf16 or fp16, got {precision!r}")
+        raise ConfigError(f"mc.precision must be auto, fp32, bf16 or fp16, got {precision!r}")
     if device.type == "cuda":
         return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
     if device.type == "cpu" and torch.backends.mkldnn.is_available():
@@ -96,24 +97,26 @@ def factored_applies(convs: list[Layer]) -> bool:
 _FELL_BACK: set[str] = set()
 
 
-def resolve_method(method: str, net: nn.Module) -> str:
-    """The method that runs: `auto` -> factored where it applies, `generic` for nets declaring no blocks."""
-    if method not in METHODS:
-        raise ValueError(f"mc.method must be one of {', '.join(METHODS)}, got {method!r}")
+def resolve_algorithm(algorithm: str, net: nn.Module) -> str:
+    """The algorithm that runs: `auto` -> factored where it applies, `generic` for a net without blocks."""
+    if algorithm not in ALGORITHMS:
+        raise ConfigError(f"mc.algorithm must be one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     layers = declared_layers(net)
     if layers is None:
-        if method != "auto":
-            raise ValueError(f"mc.method={method} needs a network that declares its blocks (mc_layers)")
+        if algorithm != "auto":
+            raise ConfigError(
+                f"mc.algorithm={algorithm} needs a network that declares its blocks (mc_layers)"
+            )
         name = type(net).__name__
         if name not in _FELL_BACK:
             _FELL_BACK.add(name)
-            log.info("mc.method=auto: %s declares no blocks, sampling through its own modules", name)
+            log.info("mc.algorithm=auto: %s declares no blocks, sampling through its own modules", name)
         return "generic"
-    if method == "factored" and not factored_applies(_convs(layers)):
-        raise ValueError("mc.method=factored needs per-channel (spatial) dropout on the conv layers")
-    if method == "auto":
+    if algorithm == "factored" and not factored_applies(_convs(layers)):
+        raise ConfigError("mc.algorithm=factored needs per-channel (spatial) dropout on the conv layers")
+    if algorithm == "auto":
         return "factored" if factored_applies(_convs(layers)) else "batched"
-    return method
+    return algorithm
 
 
 # ---- weights in the compute dtype, cached across calls ------------------------------------------------
@@ -371,9 +374,10 @@ def mc_samples(
     x: torch.Tensor,
     samples: int,
     chunk: int = 512,
-    precision: str = "fp32",
-    channels_last: bool = False,
-    method: str = "auto",
+    *,
+    precision: str,
+    channels_last: bool,
+    algorithm: str = "auto",
     compile: bool = False,
 ) -> torch.Tensor:
     """T stochastic outputs per frame, (T, B) (or (T, B, outputs...) for a head), float32; dropout active,
@@ -381,14 +385,15 @@ def mc_samples(
 
     The sampler's `precision` holds inside a caller's autocast too (training's validation runs in one).
     A chunk holds `max(1, chunk // T)` frames with all their T passes (T > chunk splits the passes).
-    Same seed, chunk and method give the same masks whatever the precision or memory format.
+    Same seed, chunk and algorithm give the same masks whatever the precision or memory format.
+    `precision` and `channels_last` have no default: `SamplerConfig` (bayesdrive.config) is their home.
     `compile` runs the layered forward through torch.compile (compiled once per input shape).
     """
     if samples < 1:
-        raise ValueError(f"mc.samples must be >= 1, got {samples}")
+        raise ConfigError(f"mc.samples must be >= 1, got {samples}")
     if chunk < 1:
-        raise ValueError(f"mc.chunk must be >= 1, got {chunk}")
-    run = resolve_method(method, net)
+        raise ConfigError(f"mc.chunk must be >= 1, got {chunk}")
+    run = resolve_algorithm(algorithm, net)
     dtype = resolve_precision(precision, x.device)
     layers = declared_layers(net) if run != "generic" else None
     frames_per_chunk = max(1, chunk // samples)

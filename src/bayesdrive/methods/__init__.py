@@ -1,6 +1,6 @@
 """Uncertainty methods, one module each, chosen by the `method` config group (conf/method)."""
 
-from bayesdrive.methods.base import Method, Predictive, tensor_moments
+from bayesdrive.methods.base import Method, Predictive
 from bayesdrive.methods.ensemble import Ensemble, EnsembleNet
 from bayesdrive.methods.evidential import Evidential
 from bayesdrive.methods.gaussian_head import GaussianHead
@@ -16,5 +16,4 @@ __all__ = [
     "Method",
     "Mixture",
     "Predictive",
-    "tensor_moments",
 ]

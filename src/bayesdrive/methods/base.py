@@ -13,11 +13,6 @@ import torch
 from torch import nn
 
 
-def tensor_moments(samples: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mean and population variance (1/T) over the passes (dim 0); TorchScript compiles it for export."""
-    return samples.mean(0), samples.var(0, unbiased=False)
-
-
 @dataclass
 class Predictive:
     """Per frame: predictive mean (1/m), total variance before recalibration (1/m^2), named extras.

@@ -14,7 +14,8 @@ import torch
 import torch.nn.functional as F
 
 from bayesdrive.errors import check
-from bayesdrive.methods.base import Method, Predictive, tensor_moments
+from bayesdrive.methods.base import Method, Predictive
+from bayesdrive.moments import moments
 
 EPS = 1e-6
 
@@ -66,7 +67,7 @@ class Evidential(Method):
 
     def predictive(self, out: torch.Tensor, scale: torch.Tensor | float) -> Predictive:
         gamma, nu, alpha, beta = nig(out)
-        mean, spread = tensor_moments(gamma * scale)
+        mean, spread = moments(gamma * scale)
         aleatoric_t = beta * scale**2 / (alpha - 1.0)
         aleatoric, epistemic = aleatoric_t.mean(0), (aleatoric_t / nu).mean(0) + spread
         parts = {"aleatoric_var": aleatoric, "epistemic_var": epistemic}

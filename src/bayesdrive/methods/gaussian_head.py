@@ -13,7 +13,8 @@ import torch
 import torch.nn.functional as F
 
 from bayesdrive.errors import check
-from bayesdrive.methods.base import Method, Predictive, tensor_moments
+from bayesdrive.methods.base import Method, Predictive
+from bayesdrive.moments import mixture
 
 # Log-variance bounds in label scale (labels have RMS 1): below, a floor that keeps exp() finite; above, a
 # smooth ceiling at std e^2 = 7.4 label RMS. Unbounded, the dropout noise on the hidden layers makes a few
@@ -26,8 +27,9 @@ def log_variance(raw: torch.Tensor) -> torch.Tensor:
     return (LOG_VAR_MAX - F.softplus(LOG_VAR_MAX - raw)).clamp_min(LOG_VAR_MIN)
 
 
-def gaussian_nll(y: torch.Tensor, mean: torch.Tensor, log_var: torch.Tensor) -> torch.Tensor:
-    """Per-element -log N(y; mean, exp(log_var)), the full form with its log(2 pi) / 2."""
+def gaussian_nll_loss(y: torch.Tensor, mean: torch.Tensor, log_var: torch.Tensor) -> torch.Tensor:
+    """Per-element -log N(y; mean, exp(log_var)), the full form with its log(2 pi) / 2: the training loss
+    in the log-variance the heads emit (the split metric is `metrics.uncertainty.gaussian_nll`)."""
     return 0.5 * (log_var + (y - mean) ** 2 * torch.exp(-log_var) + math.log(2 * math.pi))
 
 
@@ -38,8 +40,7 @@ def beta_weighted(nll: torch.Tensor, var: torch.Tensor, beta: float) -> torch.Te
 
 def split_variance(means: torch.Tensor, variances: torch.Tensor) -> Predictive:
     """Passes' means and variances (P, B) in 1/m: the mixture's mean, aleatoric + epistemic variance."""
-    mean, epistemic = tensor_moments(means)
-    aleatoric = variances.mean(0)
+    mean, aleatoric, epistemic = mixture(means, variances)
     return Predictive(mean, aleatoric + epistemic, {"aleatoric_var": aleatoric, "epistemic_var": epistemic})
 
 
@@ -56,7 +57,7 @@ class GaussianHead(Method):
 
     def loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         log_var = log_variance(out[..., 1])
-        return beta_weighted(gaussian_nll(y, out[..., 0], log_var), torch.exp(log_var), self.beta).mean()
+        return beta_weighted(gaussian_nll_loss(y, out[..., 0], log_var), torch.exp(log_var), self.beta).mean()
 
     def point(self, out: torch.Tensor) -> torch.Tensor:
         return out[..., 0]

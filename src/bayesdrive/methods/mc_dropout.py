@@ -5,7 +5,8 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from bayesdrive.methods.base import Method, Predictive, tensor_moments
+from bayesdrive.methods.base import Method, Predictive
+from bayesdrive.moments import moments
 
 
 class MCDropout(Method):
@@ -20,5 +21,5 @@ class MCDropout(Method):
         return out
 
     def predictive(self, out: torch.Tensor, scale: torch.Tensor | float) -> Predictive:
-        mean, var = tensor_moments(out * scale)
+        mean, var = moments(out * scale)
         return Predictive(mean, var)

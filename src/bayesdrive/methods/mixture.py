@@ -12,13 +12,11 @@ mean is the fraction of such frames; two equal Gaussians make a two-peaked densi
 
 from __future__ import annotations
 
-import math
-
 import torch
 
 from bayesdrive.errors import check
-from bayesdrive.methods.base import Method, Predictive, tensor_moments
-from bayesdrive.methods.gaussian_head import beta_weighted, log_variance
+from bayesdrive.methods.base import Method, Predictive
+from bayesdrive.methods.gaussian_head import beta_weighted, gaussian_nll_loss, log_variance, split_variance
 
 
 def mixture_moments(
@@ -50,9 +48,7 @@ class Mixture(Method):
 
     def loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         log_w, mean, log_var = self.split(out)
-        z = (y.unsqueeze(-1) - mean) ** 2 * torch.exp(-log_var)
-        log_p = -0.5 * (log_var + z + math.log(2 * math.pi))
-        nll = -torch.logsumexp(log_w + log_p, -1)
+        nll = -torch.logsumexp(log_w - gaussian_nll_loss(y.unsqueeze(-1), mean, log_var), -1)
         return beta_weighted(nll, mixture_moments(log_w.exp(), mean, torch.exp(log_var))[1], self.beta).mean()
 
     def multimodal(self, w: torch.Tensor, mean: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
@@ -69,13 +65,7 @@ class Mixture(Method):
     def predictive(self, out: torch.Tensor, scale: torch.Tensor | float) -> Predictive:
         log_w, mean, log_var = self.split(out)
         w, mean, var = log_w.exp(), mean * scale, torch.exp(log_var) * scale**2
-        pass_mean, pass_var = mixture_moments(w, mean, var)  # (T, B)
-        total_mean, epistemic = tensor_moments(pass_mean)
-        aleatoric = pass_var.mean(0)
-        parts = {
-            "aleatoric_var": aleatoric,
-            "epistemic_var": epistemic,
-            "weight_spread": w.std(0, unbiased=False).mean(-1),
-            "multimodal_fraction": self.multimodal(w.mean(0), mean.mean(0), var.mean(0)),
-        }
-        return Predictive(total_mean, aleatoric + epistemic, parts)
+        p = split_variance(*mixture_moments(w, mean, var))  # over the passes' (T, B) mixture moments
+        p.parts["weight_spread"] = w.std(0, unbiased=False).mean(-1)
+        p.parts["multimodal_fraction"] = self.multimodal(w.mean(0), mean.mean(0), var.mean(0))
+        return p

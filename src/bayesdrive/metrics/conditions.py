@@ -7,7 +7,7 @@ from collections.abc import Mapping
 import numpy as np
 from scipy.stats import rankdata
 
-from bayesdrive.metrics.uncertainty import split_metrics
+from bayesdrive.metrics.uncertainty import rmse, split_metrics
 
 
 def metric_names(tags: Mapping[str, np.ndarray]) -> dict[tuple[str, str], str]:
@@ -44,7 +44,7 @@ def ood_summary(arrays: Mapping[str, np.ndarray], heldout: np.ndarray) -> dict[s
     index = np.asarray(arrays["index"], dtype=np.int64)
     out_mask = np.asarray(heldout, dtype=bool)[index]
     var = np.asarray(arrays["var"], dtype=np.float64)
-    err = (np.asarray(arrays["target"]) - np.asarray(arrays["mean"])) ** 2
+    target, pred = np.asarray(arrays["target"]), np.asarray(arrays["mean"])
 
     def mean(x: np.ndarray) -> float | None:
         return float(x.mean()) if len(x) else None
@@ -55,6 +55,6 @@ def ood_summary(arrays: Mapping[str, np.ndarray], heldout: np.ndarray) -> dict[s
         "n_out": int(out_mask.sum()),
         "var_in": mean(var[~out_mask]),
         "var_out": mean(var[out_mask]),
-        "rmse_in": None if not (~out_mask).any() else float(np.sqrt(err[~out_mask].mean())),
-        "rmse_out": None if not out_mask.any() else float(np.sqrt(err[out_mask].mean())),
+        "rmse_in": None if not (~out_mask).any() else rmse(target[~out_mask], pred[~out_mask]),
+        "rmse_out": None if not out_mask.any() else rmse(target[out_mask], pred[out_mask]),
     }

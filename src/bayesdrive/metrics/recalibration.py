@@ -18,31 +18,32 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import torch
 from scipy.optimize import minimize_scalar
 from scipy.special import ndtr
 
+from bayesdrive.errors import ConfigError
 from bayesdrive.metrics.uncertainty import CALIBRATION_LEVELS, gaussian_nll, split_metrics
+from bayesdrive.moments import Array
 
-METHODS = ("none", "tau", "scale", "isotonic")
+KINDS = ("none", "tau", "scale", "isotonic")  # the maps `mc.recalibration` names
 GAUSSIAN_ONLY = ("nll", "z_abs", "z_sq")
 
 
-def scaled_variance(var: torch.Tensor, var_scale: float, tau_inv: float) -> torch.Tensor:
+def scaled_variance(var: Array, var_scale: float, tau_inv: float) -> Array:
     """var_scale * Var + tau: where the MC variance meets its fitted map (arrays, tensors, TorchScript)."""
     return var_scale * var + tau_inv
 
 
 @dataclass(frozen=True)
 class Recalibration:
-    method: str = "none"
+    kind: str = "none"  # one of KINDS
     tau_inv: float = 0.0
     var_scale: float = 1.0
     # isotonic: increasing knots (PIT, calibrated PIT) from (0, 0) to (1, 1)
     knots: tuple[list[float], list[float]] | None = field(default=None, repr=False)
 
     def variance(self, var: np.ndarray) -> np.ndarray:
-        return scaled_variance(np.asarray(var, dtype=np.float64), self.var_scale, self.tau_inv)  # type: ignore[arg-type, return-value]
+        return scaled_variance(np.asarray(var, dtype=np.float64), self.var_scale, self.tau_inv)
 
     def pit(self, target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
         """Probability integral transform F(y) of each frame under the recalibrated predictive CDF."""
@@ -70,7 +71,7 @@ class Recalibration:
 
     def params(self) -> dict[str, Any]:
         return {
-            "method": self.method,
+            "kind": self.kind,
             "tau_inv": self.tau_inv,
             "var_scale": self.var_scale,
             "knots": self.knots,
@@ -78,9 +79,10 @@ class Recalibration:
 
     @classmethod
     def from_params(cls, params: dict[str, Any]) -> Recalibration:
+        """The stored map; a checkpoint saved before the field was named `kind` holds it under "method"."""
         knots = params.get("knots")
         return cls(
-            method=str(params.get("method", "none")),
+            kind=str(params.get("kind", params.get("method", "none"))),
             tau_inv=float(params.get("tau_inv", 0.0)),
             var_scale=float(params.get("var_scale", 1.0)),
             knots=None if knots is None else (list(knots[0]), list(knots[1])),
@@ -88,24 +90,24 @@ class Recalibration:
 
 
 def fit_recalibration(
-    method: str, target: np.ndarray, mean: np.ndarray, var: np.ndarray, tau_inv: float = 0.0
+    kind: str, target: np.ndarray, mean: np.ndarray, var: np.ndarray, tau_inv: float = 0.0
 ) -> Recalibration:
-    """The map `method` fitted on (validation) predictions; `tau_inv` is a fixed noise term it builds on."""
-    if method not in METHODS:
-        raise ValueError(f"mc.recalibration must be one of {', '.join(METHODS)}, got {method!r}")
+    """The map `kind` fitted on (validation) predictions; `tau_inv` is a fixed noise term it builds on."""
+    if kind not in KINDS:
+        raise ConfigError(f"mc.recalibration must be one of {', '.join(KINDS)}, got {kind!r}")
     target, mean, raw = (np.asarray(a, dtype=np.float64) for a in (target, mean, var))
-    base = Recalibration(method, tau_inv=tau_inv)
+    base = Recalibration(kind, tau_inv=tau_inv)
     var = base.variance(raw)
-    if method == "none" or len(target) == 0:
+    if kind == "none" or len(target) == 0:
         return base
-    if method == "tau":  # also turns a deterministic net (Var = 0) into a Gaussian predictor
-        return Recalibration(method, tau_inv=tau_inv + fit_tau_inv(target, mean, var))
+    if kind == "tau":  # also turns a deterministic net (Var = 0) into a Gaussian predictor
+        return Recalibration(kind, tau_inv=tau_inv + fit_tau_inv(target, mean, var))
     if not np.all(var > 0):
         return base
-    if method == "scale":
+    if kind == "scale":
         scale = float(np.mean((target - mean) ** 2 / var))
-        return Recalibration(method, tau_inv=tau_inv * scale, var_scale=scale)
-    return Recalibration(method, tau_inv=tau_inv, knots=_pit_knots(base.pit(target, mean, raw)))
+        return Recalibration(kind, tau_inv=tau_inv * scale, var_scale=scale)
+    return Recalibration(kind, tau_inv=tau_inv, knots=_pit_knots(base.pit(target, mean, raw)))
 
 
 def _pit_knots(pit: np.ndarray) -> tuple[list[float], list[float]]:

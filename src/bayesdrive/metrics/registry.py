@@ -1,8 +1,9 @@
 """Every reported metric once: its name, which way is better, its unit, and the views that show it.
 
-The console summary, the sweep comparison, the W&B report, the heat maps and evaluate's T curve all take
-their metric lists from here, so adding a metric (or a later uncertainty method's own) is one entry.
-Names are those of `split_metrics` (per split), `convergence_summary` and the job record.
+The console summary, the sweep comparison, the W&B report, the heat maps and evaluate's T curves (CSV and
+figures) all take their metric lists from here, so adding a metric (or a later uncertainty method's own)
+is one entry. Names are those of `split_metrics` (per split), `baseline_rmse`, `convergence_summary` and
+the job record.
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ _ALL = (
         "frames with 2 heavy mixture components apart by > sigma_i + sigma_j",
     ),
     Metric("density_spearman", "higher", "", "rank correlation of sigma and training-label scarcity"),
+    Metric("rmse_zero", "lower", "1/m", "RMSE of predicting zero curvature: what learning nothing scores"),
+    Metric("rmse_mean", "lower", "1/m", "RMSE of predicting the training labels' mean"),
     Metric("epochs_to_converge", "lower", "epochs", "epochs until the validation loss settles"),
     Metric("best_val_loss", "lower", "1/m^2", "lowest validation MSE"),
     Metric("best_epoch", "lower", "epochs", "the (1-based) epoch of the lowest validation loss"),
@@ -71,14 +74,17 @@ SUMMARY = _view(
 PARTS = _view(
     "aleatoric_var", "epistemic_var", "weight_spread", "multimodal_fraction"
 )  # where a method has them
+BASELINES = _view("rmse_zero", "rmse_mean")  # record section `baselines`, per split
+CONVERGENCE = _view("epochs_to_converge", "best_val_loss", "val_loss_auc")  # record section `convergence`
 REPORT = _view("rmse", "nll", "mue", "calibration_error", "coverage_95", "spearman", "ause")
-T_CURVE = _view("rmse", "nll", "calibration_error", "mue", "spearman", "ause")
+T_CURVE = _view("rmse", "nll", "calibration_error", "mue", "spearman", "ause")  # evaluate's t_curve.csv
+T_FIGURE = _view("rmse", "nll", "calibration_error")  # the T curves drawn (evaluate and the sweep report)
 COMPARE = _view(
     *(f"test/{m}" for m in ("rmse", "nll", "mue", "mue_median", "calibration_error", "coverage_95")),
     *(f"test/{m}" for m in ("spearman", "ause", "sharpness")),
     "scarcity/test/density_spearman",
     "val/rmse",
-    *(f"convergence/{m}" for m in ("epochs_to_converge", "best_val_loss", "val_loss_auc")),
+    *(f"convergence/{m}" for m in CONVERGENCE),
     "runtime_s",
     "timing/fit_s",
     "timing/test_frames_per_s",

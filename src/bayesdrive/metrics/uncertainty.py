@@ -85,17 +85,23 @@ def ause(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> float:
     return float(np.mean(by_uncertainty - oracle))
 
 
+def rmse(target: np.ndarray, pred: np.ndarray | float) -> float:
+    """Root mean squared error of `pred` (per frame, or one constant) against `target`."""
+    return float(np.sqrt(np.mean((target - pred) ** 2)))
+
+
+def rmse_zero(target: np.ndarray) -> float:
+    """The RMSE of predicting zero curvature: what a network that learned nothing scores."""
+    return rmse(target, 0.0)
+
+
 def regression_metrics(target: np.ndarray, mean: np.ndarray) -> dict[str, float]:
-    err = target - mean
-    return {"rmse": float(np.sqrt(np.mean(err**2))), "mae": float(np.mean(np.abs(err)))}
+    return {"rmse": rmse(target, mean), "mae": float(np.mean(np.abs(target - mean)))}
 
 
 def baseline_rmse(target: np.ndarray, train_mean: float) -> dict[str, float]:
     """What a network that learned nothing scores: predict zero curvature, or the training mean."""
-    return {
-        "rmse_zero": float(np.sqrt(np.mean(target**2))),
-        "rmse_mean": float(np.sqrt(np.mean((target - train_mean) ** 2))),
-    }
+    return {"rmse_zero": rmse_zero(target), "rmse_mean": rmse(target, train_mean)}
 
 
 def uncertainty_metrics(target: np.ndarray, mean: np.ndarray, var: np.ndarray) -> dict[str, float | None]:

@@ -10,7 +10,7 @@ import hydra
 import torch
 from omegaconf import OmegaConf
 
-from bayesdrive.config import SamplerConfig
+from bayesdrive.config import SamplerConfig, upgrade_run_config
 from bayesdrive.errors import ConfigError
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
@@ -19,11 +19,12 @@ from bayesdrive.records import atomic_write, read_record
 
 
 def checkpoint_config(path: str | os.PathLike) -> dict[str, Any]:
+    """The run config saved in the checkpoint, its renamed keys under their new names (an old run's too)."""
     state = torch.load(path, map_location="cpu", weights_only=True)
     config = state.get("bayesdrive", {}).get("config")
     if not config:
-        raise ValueError(f"checkpoint {path} holds no bayesdrive run config")
-    return config
+        raise ConfigError(f"ckpt: checkpoint {path} holds no bayesdrive run config")
+    return upgrade_run_config(config)
 
 
 def load_module(path: str | os.PathLike, map_location: str = "cpu") -> SteeringModule:
@@ -42,7 +43,7 @@ def load_predictor(
     """The checkpoint's predictive: its network, label scale and variance map; sampler settings `mc`, else
     the run's own."""
     module = load_module(path, map_location)
-    return Predictor(module.net, module.label_scale, module.recalibration, mc or module.mc, module.method)
+    return module.predictor_with(mc or module.mc)
 
 
 def store_recalibration(path: str | os.PathLike, recalibration: Recalibration) -> None:

@@ -13,12 +13,13 @@ import torch
 from torch import nn
 from torchmetrics import MeanMetric
 
-from bayesdrive.config import MCConfig
+from bayesdrive.config import MCConfig, SamplerConfig, upgrade_run_config
 from bayesdrive.mc.dropout import stochastic_layers
 from bayesdrive.mc.sampling import forget_weights
 from bayesdrive.methods import MCDropout, Method
-from bayesdrive.metrics import PredictionGatherer, baseline_rmse, split_curves
-from bayesdrive.metrics.recalibration import METHODS, Recalibration, fit_recalibration
+from bayesdrive.metrics import baseline_rmse, split_curves
+from bayesdrive.metrics.collector import PredictionGatherer
+from bayesdrive.metrics.recalibration import KINDS, Recalibration, fit_recalibration
 from bayesdrive.models.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
@@ -32,7 +33,8 @@ class SteeringModule(pl.LightningModule):
     Validation inside `fit` uses `mc.val_samples` passes (it only feeds the loss curve and
     checkpointing); `validate` and `test` use `mc.samples`. Random streams are re-seeded
     from (seed, stage, epoch, rank) at the start of every epoch, so a resumed run repeats the masks of
-    an uninterrupted one.
+    an uninterrupted one. `dropout_warmup_steps` and `channels_last` have no default here: the config
+    (`dropout.warmup_steps`, `model.channels_last`) is their one home.
     """
 
     def __init__(
@@ -42,8 +44,9 @@ class SteeringModule(pl.LightningModule):
         scheduler: Callable[..., Any] | None = None,
         mc: MCConfig | dict[str, Any] | None = None,
         seed: int = 0,
-        dropout_warmup_steps: int = 0,
-        channels_last: bool = False,
+        *,
+        dropout_warmup_steps: int,
+        channels_last: bool,
         method: Method | None = None,
     ) -> None:
         super().__init__()
@@ -56,7 +59,7 @@ class SteeringModule(pl.LightningModule):
         self.dropout_warmup_steps = int(dropout_warmup_steps)
         self.channels_last = bool(channels_last)
         self.recalibration = Recalibration(tau_inv=self.mc.tau_inv)
-        self.recalibrations: dict[str, Recalibration] = {}  # every method, fitted on the final validation
+        self.recalibrations: dict[str, Recalibration] = {}  # every kind, fitted on the final validation
         self.train_loss = MeanMetric()
         self.gatherers = nn.ModuleDict({s: PredictionGatherer(self.method.parts) for s in ("val", "test")})
         self.register_buffer("train_label_mean", torch.zeros((), dtype=torch.float64))
@@ -81,7 +84,11 @@ class SteeringModule(pl.LightningModule):
     @property
     def predictor(self) -> Predictor:
         """The predictive of the net as it is now: its label scale, variance map and sampler settings."""
-        return Predictor(self.net, self.label_scale, self.recalibration, self.mc, self.method)
+        return self.predictor_with(self.mc)
+
+    def predictor_with(self, mc: SamplerConfig) -> Predictor:
+        """The same predictive under another app's sampler settings (evaluate's, drive's, export's)."""
+        return Predictor(self.net, self.label_scale, self.recalibration, mc, self.method)
 
     @property
     def samples(self) -> int:
@@ -171,7 +178,7 @@ class SteeringModule(pl.LightningModule):
         target, mean, raw_var = arrays["target"], arrays["mean"], arrays["var"]
         if stage == "val" and not fitting:
             tau = self.mc.tau_inv
-            self.recalibrations = {m: fit_recalibration(m, target, mean, raw_var, tau) for m in METHODS}
+            self.recalibrations = {k: fit_recalibration(k, target, mean, raw_var, tau) for k in KINDS}
             self.recalibration = self.recalibrations[self.mc.recalibration]
         var = self.recalibration.variance(raw_var)
         parts = {name: arrays[name] for name in self.method.parts}
@@ -205,7 +212,7 @@ class SteeringModule(pl.LightningModule):
                 "var_raw": raw_var,
                 **parts,
             },
-            "recalibrated": {m: r.metrics(target, mean, raw_var) for m, r in self.recalibrations.items()},
+            "recalibrated": {k: r.metrics(target, mean, raw_var) for k, r in self.recalibrations.items()},
         }
 
     @property
@@ -248,4 +255,5 @@ class SteeringModule(pl.LightningModule):
             self.recalibration = Recalibration.from_params(state["recalibration"])
         elif state.get("tau_inv"):
             self.recalibration = Recalibration("tau", tau_inv=float(state["tau_inv"]))
-        self.run_config = state.get("config", self.run_config)
+        config = state.get("config", self.run_config)
+        self.run_config = upgrade_run_config(config) if config else config

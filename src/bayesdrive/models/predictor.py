@@ -10,25 +10,14 @@ training.
 
 from __future__ import annotations
 
-from typing import TypeVar
-
 import numpy as np
 import torch
 from torch import nn
 
 from bayesdrive.config import SamplerConfig
 from bayesdrive.mc.sampling import mc_samples
-from bayesdrive.methods import MCDropout, Method, Predictive, tensor_moments
+from bayesdrive.methods import MCDropout, Method, Predictive
 from bayesdrive.metrics.recalibration import Recalibration
-
-Array = TypeVar("Array", torch.Tensor, np.ndarray)
-
-
-def moments(samples: Array) -> tuple[Array, Array]:
-    """Mean and population variance (1/T) over the passes (dim 0), for tensors and arrays alike."""
-    if isinstance(samples, torch.Tensor):
-        return tensor_moments(samples)
-    return samples.mean(0), samples.var(0)
 
 
 class Predictor:
@@ -68,7 +57,7 @@ class Predictor:
             chunk=mc.chunk,
             precision=mc.precision,
             channels_last=mc.channels_last,
-            method=mc.method,
+            algorithm=mc.algorithm,
             compile=mc.compile,
         )
 

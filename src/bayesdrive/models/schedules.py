@@ -7,6 +7,8 @@ import math
 import torch
 from torch.optim.lr_scheduler import LambdaLR
 
+from bayesdrive.errors import check
+
 
 def warmup_cosine(
     optimizer: torch.optim.Optimizer, total_steps: int, warmup: float = 0.05, final: float = 0.02
@@ -16,8 +18,8 @@ def warmup_cosine(
     The warm-up keeps Adam's first, poorly estimated steps small; the decay lets the last epochs settle
     instead of hopping between minibatch minima, which matters most on small, correlated driving logs.
     """
-    if not 0.0 <= warmup < 1.0 or not 0.0 <= final <= 1.0:
-        raise ValueError(f"model.scheduler needs warmup in [0, 1) and final in [0, 1], got {warmup}, {final}")
+    check(0.0 <= warmup < 1.0, "model.scheduler.warmup", "in [0, 1)", warmup)
+    check(0.0 <= final <= 1.0, "model.scheduler.final", "in [0, 1]", final)
     warm = max(1, round(warmup * total_steps))
 
     def factor(step: int) -> float:

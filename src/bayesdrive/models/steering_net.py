@@ -7,6 +7,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from bayesdrive.config import DropoutConfig, KeepProb
+from bayesdrive.errors import ConfigError
 from bayesdrive.mc.dropout import make_dropout, stochastic_layers
 from bayesdrive.mc.sampling import Layer, noise_of
 
@@ -37,13 +39,16 @@ class SteeringNet(nn.Module):
         conv_strides: Sequence[int] = (2, 1, 2, 1, 2),
         kernel_size: int = 5,
         fc_widths: Sequence[int] = (1164, 100, 50, 10),
-        dropout_kind: str = "spatial",
-        keep_prob_conv: float = 0.9,
-        keep_prob_fc: float = 0.5,
+        dropout_kind: str = DropoutConfig.kind,  # the dropout schema's defaults, held there once
+        keep_prob_conv: float = KeepProb.conv,
+        keep_prob_fc: float = KeepProb.fc,
     ) -> None:
         super().__init__()
         if len(conv_channels) != len(conv_strides):
-            raise ValueError("model.conv_channels and model.conv_strides must have the same length")
+            raise ConfigError(
+                "model.net.conv_channels and model.net.conv_strides must have the same length, got "
+                f"{len(conv_channels)} and {len(conv_strides)}"
+            )
         in_ch, height, width = (int(v) for v in input_shape)
         layers: list[nn.Module] = []
         for out_ch, stride in zip(conv_channels, conv_strides, strict=True):
@@ -55,7 +60,7 @@ class SteeringNet(nn.Module):
             in_ch = out_ch
             height, width = _conv_out(height, kernel_size, stride), _conv_out(width, kernel_size, stride)
             if height < 1 or width < 1:
-                raise ValueError(f"model.input_shape {tuple(input_shape)} is too small for the conv stack")
+                raise ConfigError(f"data.image_shape {list(input_shape)} is too small for the conv stack")
         self.features = nn.Sequential(*layers)
         head: list[nn.Module] = [nn.Flatten()]
         in_features = in_ch * height * width

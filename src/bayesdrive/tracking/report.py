@@ -19,7 +19,6 @@ from bayesdrive.tracking.wandb_logger import resolve_mode
 
 log = logging.getLogger(__name__)
 
-METRICS = REPORT
 FIGURES = ("prediction_bands", "variance", "reliability", "sparsification")
 
 
@@ -155,7 +154,7 @@ def report_spec(
     entity: str,
     group: str,
     splits: Sequence[str] = ("val", "test"),
-    metrics: Sequence[str] = METRICS,
+    metrics: Sequence[str] = REPORT,
     figures: Sequence[str] = FIGURES,
     title: str | None = None,
 ) -> dict[str, Any]:

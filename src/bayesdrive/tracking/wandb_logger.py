@@ -21,6 +21,8 @@ from lightning.pytorch.loggers import WandbLogger
 from lightning.pytorch.utilities import rank_zero_info
 from omegaconf import OmegaConf
 
+from bayesdrive.errors import ConfigError
+
 log = logging.getLogger(__name__)
 
 MODES = ("online", "offline", "disabled")
@@ -142,7 +144,7 @@ def wandb_logger(
     """A `WandbLogger` writing under `save_dir/wandb`; null group/name/job_type/mode are derived."""
     resolved, reason = resolve_mode(mode)
     if resolved not in MODES:
-        raise ValueError(f"logger.wandb.mode must be one of {', '.join(MODES)}, got {resolved!r}")
+        raise ConfigError(f"logger.wandb.mode must be one of {', '.join(MODES)}, got {resolved!r}")
     group = group or run_group(save_dir, task_name)
     sync = f"; upload later with `wandb sync {Path(save_dir) / 'wandb'}/offline-run-*`"
     rank_zero_info(f"W&B: {resolved} ({reason}); group {group}{sync if resolved == 'offline' else ''}")

@@ -14,7 +14,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from bayesdrive.apps.evaluate.curves import human_commands, kappa_curve, novelty, prefix_metrics, t_grid
@@ -29,16 +28,17 @@ from bayesdrive.apps.evaluate.outputs import write_outputs
 from bayesdrive.config import SamplerConfig, validate_evaluate
 from bayesdrive.control.humans import build_human
 from bayesdrive.data.datamodule import build_datamodule
+from bayesdrive.errors import unwrapped_input_errors
+from bayesdrive.metrics.uncertainty import rmse_zero
 from bayesdrive.models.checkpoints import find_checkpoints, job_dir_of, load_module
-from bayesdrive.models.predictor import Predictor
 
-__all__ = ["evaluate", "evaluate_checkpoint", "find_checkpoints", "write_outputs"]
+__all__ = ["evaluate", "evaluate_checkpoint", "write_outputs"]
 
 
 def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     module = load_module(ckpt)
     mc: SamplerConfig = OmegaConf.to_object(cfg.mc)  # type: ignore[assignment]
-    predictor = Predictor(module.net, module.label_scale, module.recalibration, mc, module.method)
+    predictor = module.predictor_with(mc)
     own = checkpoint_data(module, cfg)
     data = own if cfg.get("data") is None else other_logs_data(module, cfg)
     if data is not own:
@@ -61,13 +61,14 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "data": None if data is own else {"source": data["source"].get("name"), "root": data.get("root")},
         "samples_drawn": draw.passes,
         "tau_inv": predictor.recalibration.tau_inv,
-        "rmse_zero": float(np.sqrt(np.mean(draw.target**2))),
+        "rmse_zero": rmse_zero(draw.target),
         "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, predictor)},
         "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, predictor),
         "ood": None if data is own else novelty(draw, own_test(), predictor),
     }
 
 
+@unwrapped_input_errors()
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Evaluate every checkpoint `cfg.ckpt` names; the record written to `evaluation.json`."""
     validate_evaluate(cfg)

@@ -9,9 +9,10 @@ import numpy as np
 
 from bayesdrive.apps.evaluate.draws import Draw
 from bayesdrive.control.humans import SimulatedHuman
-from bayesdrive.control.recorded import kappa_rows, rmse, track_drives
+from bayesdrive.control.recorded import kappa_rows, track_drives
 from bayesdrive.metrics import split_metrics
 from bayesdrive.metrics.conditions import ood_summary
+from bayesdrive.metrics.uncertainty import rmse
 from bayesdrive.models.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
@@ -59,8 +60,8 @@ def kappa_curve(
         "var_unit": var_unit,
         "rmse": [r["rmse"] for r in rows],
         "human_share": [r["mean_share"] for r in rows],
-        "rmse_network": rmse(mean, draw.target),
-        "rmse_human": rmse(u_human, draw.target),
+        "rmse_network": rmse(draw.target, mean),
+        "rmse_human": rmse(draw.target, u_human),
     }
 
 
