@@ -24,11 +24,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from bayesdrive.config import SamplerConfig
 from bayesdrive.data import SyntheticSource
 from bayesdrive.mc.dropout import mc_dropout
 from bayesdrive.mc.sampling import (
     Layer,
+    SamplerConfig,
     declared_layers,
     factored_applies,
     mc_samples,

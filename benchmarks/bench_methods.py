@@ -21,7 +21,7 @@ from collections.abc import Callable
 import torch
 from bench_mc import cpu_name, frames, interleaved
 
-from bayesdrive.config import SamplerConfig
+from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.methods import Ensemble, Evidential, GaussianHead, MCDropout, Method, Mixture
 from bayesdrive.models import SteeringNet
 from bayesdrive.models.predictor import Predictor

@@ -3,7 +3,8 @@
 One dialect: `train.yaml`, `evaluate.yaml`, `drive.yaml` and `export.yaml` each start from their schema
 (`train_schema`, `evaluate_schema`, `drive_schema`, `export_schema`) and share the groups `paths`,
 `logger` (`logger=wandb` logs any app's job to W&B), `human` (the simulated driver) and the `mc` node
-(`SamplerConfig`: how the MC-dropout passes run, its defaults held here once). Errors are one line
+(`mc.sampling.SamplerConfig`: how the MC-dropout passes run, its defaults held there once, beside the
+sampler). Errors are one line
 naming the key, the library's own checks (`bayesdrive.errors.check`) included.
 Registering the schemas happens on import; each app imports this module before Hydra composes.
 """
@@ -23,7 +24,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from bayesdrive.errors import ConfigError, check
 from bayesdrive.mc.dropout import KINDS
-from bayesdrive.mc.sampling import ALGORITHMS
+from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.metrics.recalibration import KINDS as RECALIBRATIONS
 
 
@@ -48,34 +49,6 @@ class DropoutConfig:
             p = getattr(self.keep_prob, layer)
             check(0.0 < p <= 1.0, f"dropout.keep_prob.{layer}", "in (0, 1]", p)
         check(self.warmup_steps >= 0, "dropout.warmup_steps", ">= 0", self.warmup_steps)
-
-
-@dataclass
-class SamplerConfig:
-    """How the MC-dropout passes run; the one home of these defaults (every app's `mc` group)."""
-
-    samples: int = 50  # T passes per frame
-    chunk: int = 512  # passes per batched forward (bounds memory)
-    precision: str = "auto"  # auto | fp32 | bf16 | fp16 (auto: bf16 where the hardware has it)
-    channels_last: bool = True
-    algorithm: str = "auto"  # auto | batched | factored (auto: factored where conv dropout is per channel)
-    compile: bool = False  # torch.compile the sampler (a one-off compile per input shape)
-
-    def __post_init__(self) -> None:
-        for key in ("samples", "chunk"):
-            check(getattr(self, key) >= 1, f"mc.{key}", ">= 1", getattr(self, key))
-        check(
-            self.precision in ("auto", "fp32", "bf16", "fp16"),
-            "mc.precision",
-            "one of auto, fp32, bf16, fp16",
-            self.precision,
-        )
-        check(
-            self.algorithm in ALGORITHMS,
-            "mc.algorithm",
-            f"one of {', '.join(ALGORITHMS)}",
-            self.algorithm,
-        )
 
 
 @dataclass

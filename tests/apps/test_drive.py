@@ -37,6 +37,7 @@ def test_episode_writes_metrics_plot_animation_and_trace(tmp_path):
     record = run_drive(tmp_path, *SHORT, "sim.conditions=[[0,clear],[1.5,night]]", "control.kappa=1.0")
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["status"] == "completed" and saved["task"] == "episode" and saved["policy"] == "shared"
+    assert saved["perception"] == "oracle" and saved["method"] is None
     assert saved["episode"]["steps"] == 60 == record["episode"]["steps"]
     assert set(saved["by_condition"]) == {"clear", "night"}
     assert (
@@ -226,6 +227,7 @@ def test_trained_checkpoint_drives_and_replays(tmp_path, make_config):
         "output.animation_every=1",
     )
     assert episode["perception"] == "network" and episode["episode"]["steps"] == 10
+    assert episode["method"] == record["method"] == "mc_dropout"
     assert episode["episode"]["mean_var"] > 0
     replay = run_drive(
         tmp_path / "replay",
@@ -236,6 +238,7 @@ def test_trained_checkpoint_drives_and_replays(tmp_path, make_config):
         "replay.kappas=[0,inf]",
     )
     assert replay["frames"] == 16 and [r["policy"] for r in replay["replay"]] == ["network", "human"]
+    assert replay["method"] == "mc_dropout"
     preds = np.load(tmp_path / "train" / "predictions" / "test.npz")
     arrays = np.load(tmp_path / "replay" / "replay.npz")
     np.testing.assert_allclose(np.sort(arrays["target"]), np.sort(preds["target"]), rtol=1e-6)

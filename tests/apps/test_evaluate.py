@@ -75,6 +75,11 @@ def test_the_cache_is_reused_and_extended(job: Path, tmp_path: Path, monkeypatch
     assert again["checkpoints"][0]["samples_drawn"] == 8 and more["checkpoints"][0]["samples_drawn"] == 12
     other_seed = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", "seed=1"))
     assert other_seed["checkpoints"][0]["t"] != first["checkpoints"][0]["t"] and len(calls) == 4
+    # the key holds the algorithm that runs: auto is factored on spatial dropout, batched is another draw
+    evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", "mc.algorithm=factored"))
+    assert len(calls) == 4
+    evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", "mc.algorithm=batched"))
+    assert len(calls) == 5
 
 
 def test_kappa_curve_runs_from_network_to_human(job: Path, tmp_path: Path) -> None:

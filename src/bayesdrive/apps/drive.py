@@ -17,7 +17,7 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from bayesdrive.config import SamplerConfig, validate_drive
+from bayesdrive.config import validate_drive
 from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman, build_human
 from bayesdrive.control.metrics import by_condition, episode_metrics
@@ -27,6 +27,7 @@ from bayesdrive.control.replay import replay_job
 from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
 from bayesdrive.errors import ConfigError, unwrapped_input_errors
+from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.records import atomic_write, atomic_write_json, job_record
 from bayesdrive.tracking.jobs import log_job
 
@@ -128,6 +129,7 @@ def episode_job(
         uncertainty=str(cfg.control.uncertainty),
         var_unit=rule.var_unit,
         perception="oracle" if cfg.ckpt is None else "network",
+        method=perception.method,
         human=episode.human.name,
         episode=metrics,
         by_condition=by_condition(trace),

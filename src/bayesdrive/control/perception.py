@@ -24,6 +24,7 @@ from bayesdrive.seeding import derived_seed
 
 class Perception(Protocol):
     label_scale: float
+    method: str | None  # the network's uncertainty method; None for the oracle
 
     def reset(self, seed: int, dt: float) -> None: ...
 
@@ -46,6 +47,7 @@ class OraclePerception:
     var: dict[str, float] = field(default_factory=lambda: {"clear": 1e-6, "night": 4e-4, "fog": 2e-4})
     correlation_s: float = 1.0
     label_scale: float = 0.02
+    method: str | None = None  # no network, no uncertainty method
 
     def __post_init__(self) -> None:
         for name, value in self.var.items():
@@ -98,6 +100,7 @@ class NetworkPerception:
         self.samples = int(samples)
         self.batch = batch
         self.label_scale = float(predictor.label_scale)
+        self.method = predictor.method.name
 
     def reset(self, seed: int, dt: float) -> None:
         torch.manual_seed(derived_seed(seed, "drive-mc"))

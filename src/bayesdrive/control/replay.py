@@ -99,6 +99,7 @@ def replay_job(
         var_unit=unit,
         human=human.name,
         perception="oracle" if cfg.ckpt is None else "network",
+        method=perception.method,
         split=str(cfg.replay.split),
         frames=int(len(target)),
         drives=len(parts["target"]),

@@ -31,11 +31,40 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from bayesdrive.errors import ConfigError
+from bayesdrive.errors import ConfigError, check
 from bayesdrive.mc.dropout import StochasticDropout, mc_dropout
 
 log = logging.getLogger(__name__)
 ALGORITHMS = ("auto", "batched", "factored")
+
+
+@dataclass
+class SamplerConfig:
+    """How the MC-dropout passes run: the one home of these defaults, beside the sampler they drive (every
+    app's `mc` node extends it, bayesdrive.config)."""
+
+    samples: int = 50  # T passes per frame
+    chunk: int = 512  # passes per batched forward (bounds memory)
+    precision: str = "auto"  # auto | fp32 | bf16 | fp16 (auto: bf16 where the hardware has it)
+    channels_last: bool = True
+    algorithm: str = "auto"  # auto | batched | factored (auto: factored where conv dropout is per channel)
+    compile: bool = False  # torch.compile the sampler (a one-off compile per input shape)
+
+    def __post_init__(self) -> None:
+        for key in ("samples", "chunk"):
+            check(getattr(self, key) >= 1, f"mc.{key}", ">= 1", getattr(self, key))
+        check(
+            self.precision in ("auto", "fp32", "bf16", "fp16"),
+            "mc.precision",
+            "one of auto, fp32, bf16, fp16",
+            self.precision,
+        )
+        check(
+            self.algorithm in ALGORITHMS,
+            "mc.algorithm",
+            f"one of {', '.join(ALGORITHMS)}",
+            self.algorithm,
+        )
 
 
 def resolve_precision(precision: str, device: torch.device) -> torch.dtype | None:
@@ -373,12 +402,12 @@ def mc_samples(
     net: nn.Module,
     x: torch.Tensor,
     samples: int,
-    chunk: int = 512,
+    chunk: int = SamplerConfig.chunk,
     *,
     precision: str,
     channels_last: bool,
-    algorithm: str = "auto",
-    compile: bool = False,
+    algorithm: str = SamplerConfig.algorithm,
+    compile: bool = SamplerConfig.compile,
 ) -> torch.Tensor:
     """T stochastic outputs per frame, (T, B) (or (T, B, outputs...) for a head), float32; dropout active,
     the net otherwise as it is.

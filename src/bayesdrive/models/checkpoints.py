@@ -10,8 +10,9 @@ import hydra
 import torch
 from omegaconf import OmegaConf
 
-from bayesdrive.config import SamplerConfig, upgrade_run_config
+from bayesdrive.config import upgrade_run_config
 from bayesdrive.errors import ConfigError
+from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
 from bayesdrive.models.predictor import Predictor

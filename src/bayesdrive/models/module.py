@@ -13,9 +13,9 @@ import torch
 from torch import nn
 from torchmetrics import MeanMetric
 
-from bayesdrive.config import MCConfig, SamplerConfig, upgrade_run_config
+from bayesdrive.config import MCConfig, upgrade_run_config
 from bayesdrive.mc.dropout import stochastic_layers
-from bayesdrive.mc.sampling import forget_weights
+from bayesdrive.mc.sampling import SamplerConfig, forget_weights
 from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics import baseline_rmse, split_curves
 from bayesdrive.metrics.collector import PredictionGatherer

@@ -14,8 +14,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from bayesdrive.config import SamplerConfig
-from bayesdrive.mc.sampling import mc_samples
+from bayesdrive.mc.sampling import SamplerConfig, mc_samples
 from bayesdrive.methods import MCDropout, Method, Predictive
 from bayesdrive.metrics.recalibration import Recalibration
 

@@ -25,10 +25,11 @@ from bayesdrive.apps.evaluate.draws import (
     other_logs_data,
 )
 from bayesdrive.apps.evaluate.outputs import write_outputs
-from bayesdrive.config import SamplerConfig, validate_evaluate
+from bayesdrive.config import validate_evaluate
 from bayesdrive.control.humans import build_human
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.errors import unwrapped_input_errors
+from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.metrics.uncertainty import rmse_zero
 from bayesdrive.models.checkpoints import find_checkpoints, job_dir_of, load_module
 

@@ -25,6 +25,7 @@ from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.logsource import LogSource, decode
 from bayesdrive.data.preprocess import BadFrame
 from bayesdrive.errors import ConfigError
+from bayesdrive.mc.sampling import resolve_algorithm
 from bayesdrive.models import SteeringModule
 from bayesdrive.models.predictor import Predictor
 from bayesdrive.seeding import derived_seed
@@ -156,6 +157,8 @@ def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[st
         "chunk": int(cfg.mc.chunk),
         "precision": str(cfg.mc.precision),
         "channels_last": bool(cfg.mc.channels_last),
+        # the algorithm that runs (auto resolved): batched and factored passes round differently
+        "algorithm": resolve_algorithm(str(cfg.mc.algorithm), predictor.net),
     }
 
     def complete(cached: np.ndarray | None) -> np.ndarray:
