@@ -17,13 +17,13 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from bayesdrive.apps.replay import replay_job
 from bayesdrive.config import validate_drive
 from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman, build_human
 from bayesdrive.control.metrics import by_condition, episode_metrics
 from bayesdrive.control.perception import NetworkPerception, OraclePerception, Perception
 from bayesdrive.control.plots import animation, trajectory_plot
-from bayesdrive.control.replay import replay_job
 from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
 from bayesdrive.errors import ConfigError, unwrapped_input_errors

@@ -18,6 +18,8 @@ import numpy as np
 from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.metrics import count_runs
+from bayesdrive.data.frames import FrameSet
+from bayesdrive.errors import ConfigError
 from bayesdrive.metrics.uncertainty import rmse
 
 FALLBACK_DT = 0.05  # s, for a drive whose time stamps say nothing (one frame, or all equal)
@@ -82,3 +84,14 @@ def kappa_rows(
             row["interventions"] = count_runs(s > intervention[0], intervention[1])[0]
         rows.append(row)
     return rows
+
+
+def drive_order(frames: FrameSet, split: str) -> list[np.ndarray]:
+    """Frame indices of each drive of `split`, in time order."""
+    idx = frames.indices(split)
+    if not len(idx):
+        raise ConfigError(f"replay.split {split!r} has no frames in this data source")
+    return [
+        d[np.argsort(frames.time_s[d], kind="stable")]
+        for d in (idx[frames.drive[idx] == k] for k in np.unique(frames.drive[idx]))
+    ]

@@ -1,5 +1,6 @@
-"""Shared control on recorded drives: the network predicts each logged frame, a simulated human tracks the
-logged command, and the blend is scored against the logged command for every kappa.
+"""`drive.py task=replay`: shared control on recorded drives. The network predicts each logged frame, a
+simulated human tracks the logged command, and the blend is scored against the logged command for every
+kappa.
 
 Open loop: the car's path is the recorded one, so this measures the command the blend would have given,
 not where the car would have gone. The human's ideal command is the recorded one (they drove the log);
@@ -20,7 +21,7 @@ from bayesdrive.control.blend import ShareRule
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.perception import Perception
 from bayesdrive.control.plots import replay_plot
-from bayesdrive.control.recorded import frame_dt, kappa_rows, track_drives
+from bayesdrive.control.recorded import drive_order, frame_dt, kappa_rows, track_drives
 from bayesdrive.data.conditions import condition_names
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.frames import FrameSet
@@ -28,17 +29,6 @@ from bayesdrive.errors import ConfigError
 from bayesdrive.records import atomic_write, atomic_write_json, job_record
 from bayesdrive.seeding import derived_seed
 from bayesdrive.tracking.jobs import log_job
-
-
-def drive_order(frames: FrameSet, split: str) -> list[np.ndarray]:
-    """Frame indices of each drive of `split`, in time order."""
-    idx = frames.indices(split)
-    if not len(idx):
-        raise ConfigError(f"replay.split {split!r} has no frames in this data source")
-    return [
-        d[np.argsort(frames.time_s[d], kind="stable")]
-        for d in (idx[frames.drive[idx] == k] for k in np.unique(frames.drive[idx]))
-    ]
 
 
 def replay_job(
