@@ -18,11 +18,10 @@ from typing import Any
 
 import hydra
 from hydra.core.config_store import ConfigStore
-from hydra.errors import InstantiationException
 from hydra.experimental.callback import Callback
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from bayesdrive.errors import ConfigError, check
+from bayesdrive.errors import ConfigError, check, unwrapped_input_errors
 from bayesdrive.mc.dropout import KINDS
 from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.metrics.recalibration import KINDS as RECALIBRATIONS
@@ -304,12 +303,8 @@ def check_method(cfg: DictConfig) -> None:
     """Build the `method` once: each method checks its own values, one line naming the key."""
     if cfg.get("method") is None:
         return
-    try:
+    with unwrapped_input_errors():
         hydra.utils.instantiate(cfg.method)
-    except InstantiationException as err:
-        if isinstance(err.__cause__, ConfigError):
-            raise err.__cause__ from None
-        raise
 
 
 def validate(cfg: DictConfig) -> None:
