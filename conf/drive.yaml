@@ -1,10 +1,14 @@
 # Main config of `python drive.py`: shared control in closed loop (task=episode) or on a log (task=replay).
-# Groups: control (share rule: variance, sigma, smooth), human (expert, noisy, delayed, inattentive),
-# vehicle (generic, mkz, prius), data (the log source of task=replay), logger (none, wandb), paths.
+# Groups: control (share rule: variance, sigma, smooth, conformal), conformal (its intervals: none, split,
+# aci, dtaci, pid), human (expert, noisy, delayed, inattentive), vehicle (generic, mkz, prius), data (the
+# log source of task=replay), logger (none, wandb), paths.
 # Schema and range checks: bayesdrive.config.DriveConfig. See docs/CONTROL.md.
 defaults:
   - drive_schema
   - _self_
+  # before control: conf/control/conformal.yaml overrides it (Hydra applies a group file's override only
+  # to a group listed earlier)
+  - conformal: none   # the intervals of control.share=conformal (conf/control/conformal.yaml)
   - control: variance
   - human: noisy
   - vehicle: generic
@@ -51,6 +55,8 @@ replay:
   split: test
   hz: null                    # null: from the log's time stamps
   kappas: [0, 0.1, 0.3, 1, 3, 10, 30, inf]
+  # 1/m: rows of the conformal rule beside the kappa rows, wherever conformal.kind is set
+  tolerances: [0.002, 0.005, 0.01, 0.02, 0.05]
 
 hydra:
   callbacks:

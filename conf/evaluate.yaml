@@ -9,6 +9,7 @@ defaults:
   - hydra: default
   - vehicle: generic   # of the other logs' labels; a data config may override it (udacity_ch2 -> mkz)
   - data: null         # null: the checkpoint's own data and split
+  - conformal: none    # intervals along the split, calibrated on the checkpoint's validation frames
   - _self_
 
 task_name: evaluate

@@ -4,6 +4,7 @@ defaults:
   - _self_
   - dropout: spatial
   - method: mc_dropout   # the uncertainty method: mc_dropout, gaussian_head, evidential, mixture, ensemble
+  - conformal: none      # intervals of the test pass along the drive: none, split, aci, dtaci, pid
   - model: steering
   - vehicle: generic   # before data: a data config may override it (udacity_ch2 -> mkz)
   - trainer: cpu       # before the data's recipe, which sets the training length (data/recipe)

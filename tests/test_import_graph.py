@@ -89,10 +89,12 @@ def test_the_checker_finds_a_planted_cycle() -> None:
     assert cycle({"a": {"b"}, "b": set()}) is None
 
 
-def test_the_analysis_layer_imports_no_torch() -> None:
-    """`python -m bayesdrive.analysis` reads finished jobs' files: numpy, not torch and the sampler."""
+def test_the_analysis_and_conformal_layers_import_no_torch() -> None:
+    """`python -m bayesdrive.analysis` reads finished jobs' files, and the conformal trackers run beside a
+    car's predictor on arrays: numpy, not torch and the sampler."""
     code = (
         "import sys, bayesdrive.analysis.__main__, bayesdrive.analysis.ensemble, bayesdrive.analysis.report\n"
+        "import bayesdrive.conformal\n"
         "print(sorted(m for m in sys.modules if m == 'torch' or m.startswith('torch.')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

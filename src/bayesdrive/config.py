@@ -11,6 +11,7 @@ Registering the schemas happens on import; each app imports this module before H
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -21,6 +22,7 @@ from hydra.core.config_store import ConfigStore
 from hydra.experimental.callback import Callback
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from bayesdrive.conformal.online import ConformalConfig
 from bayesdrive.errors import ConfigError, check, unwrapped_input_errors
 from bayesdrive.mc.dropout import KINDS
 from bayesdrive.mc.sampling import SamplerConfig
@@ -81,6 +83,7 @@ class TrainConfig:
     dropout: DropoutConfig = field(default_factory=DropoutConfig)
     mc: MCConfig = field(default_factory=MCConfig)
     method: Any = None  # the uncertainty method (conf/method, bayesdrive.methods); checks its own values
+    conformal: ConformalConfig = field(default_factory=ConformalConfig)  # the test pass's intervals
     model: Any = None
     data: Any = None
     vehicle: Any = None  # steering geometry of the logs' car (conf/vehicle)
@@ -128,6 +131,9 @@ class ControlConfig:
     net_feedback: bool = MISSING
     feedback: Any = MISSING
     intervention: InterventionConfig = field(default_factory=InterventionConfig)
+    # share=conformal: s = 1 where the conformal half-width at `level` (one of conformal.levels) > tolerance
+    tolerance: float = 0.01  # 1/m
+    level: float = 0.95
 
 
 @dataclass
@@ -143,6 +149,7 @@ class ReplayConfig:
     split: str = MISSING
     hz: float | None = MISSING  # null: from the log's time stamps
     kappas: list[float] = MISSING
+    tolerances: list[float] = MISSING  # 1/m, rows of the conformal rule where conformal.kind is set
 
 
 DRIVE_TASKS = ("episode", "replay")
@@ -161,6 +168,7 @@ class DriveConfig:
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     mc: SamplerConfig = field(default_factory=SamplerConfig)  # T per frame; the checkpoint brings its map
+    conformal: ConformalConfig = field(default_factory=ConformalConfig)
     human: Any = None
     vehicle: Any = None
     data: Any = None
@@ -193,6 +201,7 @@ class EvaluateConfig:
     preprocess: str = MISSING
     seed: int = 0
     mc: EvaluateMCConfig = field(default_factory=EvaluateMCConfig)
+    conformal: ConformalConfig = field(default_factory=ConformalConfig)
     kappa: list[float] = MISSING
     human: Any = None
     vehicle: Any = None
@@ -309,7 +318,7 @@ def check_method(cfg: DictConfig) -> None:
 
 def validate(cfg: DictConfig) -> None:
     """Range checks of `train.py`'s schema'd sections (type checks already happened on merge)."""
-    check_sections(cfg, ("dropout", "mc"))
+    check_sections(cfg, ("dropout", "mc", "conformal"))
     check_method(cfg)
     _check_common(cfg)
     check(
@@ -323,7 +332,7 @@ def validate(cfg: DictConfig) -> None:
 def validate_drive(cfg: DictConfig) -> None:
     """Range checks of `drive.py`'s schema'd sections."""
     check(cfg.task in DRIVE_TASKS, "task", f"one of {', '.join(DRIVE_TASKS)}", cfg.task)
-    check_sections(cfg, ("mc",))
+    check_sections(cfg, ("mc", "conformal"))
     _check_common(cfg)
     for key in ("departure_m", "abort_m", "half_width_m"):
         check(cfg.sim[key] > 0, f"sim.{key}", "> 0", cfg.sim[key])
@@ -336,8 +345,32 @@ def validate_drive(cfg: DictConfig) -> None:
     inter = cfg.control.intervention
     check(0 <= inter.threshold <= 1, "control.intervention.threshold", "in [0, 1]", inter.threshold)
     check(inter.steps >= 0, "control.intervention.steps", ">= 0", inter.steps)
+    _check_conformal_share(cfg)
     every = cfg.output.animation_every
     check(every >= 1, "output.animation_every", ">= 1", every)
+
+
+def _check_conformal_share(cfg: DictConfig) -> None:
+    """The conformal share rule's values, and that its intervals exist and match what it reads."""
+    c, conformal = cfg.control, cfg.conformal
+    check(c.tolerance > 0, "control.tolerance", "> 0 (1/m)", c.tolerance)
+    tolerances = list(cfg.replay.tolerances)
+    check(all(t > 0 for t in tolerances), "replay.tolerances", "a list of values > 0 (1/m)", tolerances)
+    if c.share == "conformal" and conformal.kind == "none":
+        raise ConfigError(
+            "control.share=conformal needs conformal intervals, got conformal.kind=none "
+            "(control=conformal selects conformal=aci; or conformal=split, dtaci, pid)"
+        )
+    if conformal.kind == "none":
+        return
+    levels = [float(v) for v in conformal.levels]  # the level the intervals of drive and replay are read at
+    known = any(math.isclose(c.level, v) for v in levels)
+    check(known, "control.level", f"one of conformal.levels {levels}", c.level)
+    if c.share == "conformal" and c.uncertainty != "total" and conformal.score != "residual":
+        raise ConfigError(
+            f"control.uncertainty={c.uncertainty} with control.share=conformal: the validation frames' score "
+            "reads the total variance; set conformal.score=residual"
+        )
 
 
 def validate_evaluate(cfg: DictConfig) -> None:
@@ -348,7 +381,7 @@ def validate_evaluate(cfg: DictConfig) -> None:
             "split=all needs data=<source> data.root=<logs> (the checkpoint's own logs hold its training)"
         )
     check(cfg.preprocess in ("checkpoint", "data"), "preprocess", "checkpoint or data", cfg.preprocess)
-    check_sections(cfg, ("mc",))
+    check_sections(cfg, ("mc", "conformal"))
     check(cfg.mc.block >= 1, "mc.block", ">= 1", cfg.mc.block)
     check(all(t >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
     check(all(k >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))

@@ -27,6 +27,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from numpy.typing import ArrayLike  # noqa: E402
 from scipy import stats  # noqa: E402
 
+from bayesdrive.conformal.summary import level_key, time_order, window_coverage  # noqa: E402
 from bayesdrive.metrics.registry import T_FIGURE  # noqa: E402
 
 SIGMAS = (0.5, 1.0, 1.5)
@@ -324,3 +325,53 @@ def evaluation_curves(
             x = np.where(np.asarray(grid) > 0, grid, np.nan)  # kappa = 0 (network only) is off a log axis
             out[("kappa", key)] = metric_curve(x, values, KAPPA_LABEL, ylabel, log_x=True)
     return out
+
+
+def conformal_figure(
+    frames: Mapping[str, np.ndarray],
+    intervals: Mapping[str, np.ndarray],
+    summary: Mapping[str, Any],
+    levels: Sequence[float],
+) -> Figure:
+    """Rolling coverage (top) and half-width (bottom) along the drive, per level: the conformal interval
+    and the raw MC (Gaussian) interval side by side; ticks on the top edge mark unbounded intervals.
+
+    `frames`: target, mean, var, drive, time_s per frame; `intervals`: conformal_split's arrays (same order);
+    `summary`: its metrics.json section (the tracker's name and window).
+    """
+    order = time_order(frames["drive"], frames["time_s"])
+    drive, time_s = np.asarray(frames["drive"])[order], np.asarray(frames["time_s"])[order]
+    x = np.arange(len(order))
+    residual = np.abs(np.asarray(frames["target"]) - np.asarray(frames["mean"]))[order]
+    sigma = np.sqrt(np.maximum(np.asarray(frames["var"]), 0.0))[order]
+    fig, (top, bottom) = new_figure(8.0, 5.0, rows=2, sharex=True)
+    window = float(summary["window_s"])
+    for level, color in zip(levels, ("tab:blue", "tab:red", "tab:green"), strict=False):
+        key = level_key(level)
+        held = np.asarray(intervals[f"conformal_held_{key}"])[order].astype(float)
+        width = np.asarray(intervals[f"conformal_half_width_{key}"])[order]
+        mc_width = float(stats.norm.ppf(0.5 + level / 2)) * sigma
+        for hits, ls, name in ((held, "-", summary["kind"]), (residual <= mc_width, ":", "MC")):
+            rolling = window_coverage(np.asarray(hits, dtype=float), drive, time_s, window)
+            top.plot(x, rolling, ls, color=color, lw=1, label=f"{name} {key}%")
+        top.axhline(level, color=color, lw=0.6, alpha=0.5)
+        bottom.plot(
+            x,
+            np.where(np.isfinite(width), width, np.nan),
+            "-",
+            color=color,
+            lw=1,
+            label=f"{summary['kind']} {key}%",
+        )
+        bottom.plot(x, mc_width, ":", color=color, lw=1, label=f"MC {key}%")
+        unbounded = x[~np.isfinite(width)]
+        if unbounded.size:  # at the top edge: an unbounded interval has no height to draw
+            edge = np.full(unbounded.size, 0.98)
+            bottom.plot(unbounded, edge, "|", color=color, transform=bottom.get_xaxis_transform())
+    top.set_ylabel(f"coverage, last {window:g} s")
+    top.set_ylim(-0.02, 1.02)
+    bottom.set_ylabel("half-width (1/m)")
+    bottom.set_xlabel("frame, in time order (drive by drive)")
+    for ax in (top, bottom):
+        _legend(ax, ncol=2)
+    return fig

@@ -205,3 +205,25 @@ def test_shared_control_table_takes_the_kappa_of_lowest_mean_blended_rmse(tmp_pa
     # at share 0.25, an eighth of the way from kappa 10 (0.2) to 100 (0.6): 0.5125, 0.69375 | 0.75, 0.775
     assert "| dropout=spatial | 2 | 10 | 0.6 +- 0.14 | 0.2 | 0.6031 +- 0.13 | 0.9 | 0.3 |" in report
     assert "| dropout=element | 2 | 100 | 0.5 +- 0.14 | 0.6 | 0.7625 +- 0.018 | 0.9 | 0.3 |" in report
+
+
+def test_the_default_report_carries_the_conformal_columns_and_drops_absent_metrics(tmp_path: Path) -> None:
+    """A sweep with `conformal=aci` answers which method's intervals hold: its metrics.json `conformal`
+    sections become columns; a metric no job reports (here every MC-only one) is left out, not a NaN row."""
+    coverage = {"spatial": [0.95, 0.96, 0.94], "element": [0.90, 0.91, 0.89]}
+    for num, (kind, seed) in enumerate((k, s) for k in coverage for s in range(3)):
+        conformal = {"test": {"coverage_95": coverage[kind][seed], "window_min_95": 0.8 + 0.01 * seed}}
+        write_job(
+            tmp_path / str(num),
+            [f"dropout={kind}", f"seed={seed}"],
+            seed=seed,
+            test={"rmse": 0.02},
+            conformal=conformal,
+        )
+    comp = compare([tmp_path], claims=[])
+    cell = comp.summary[("dropout=element", "conformal/test/coverage_95")]
+    assert cell["n"] == 3 and cell["mean"] == pytest.approx(0.90)
+    assert comp.summary[("dropout=spatial", "conformal/test/window_min_95")]["mean"] == pytest.approx(0.81)
+    reported = {metric for _, metric in comp.summary}
+    assert "conformal/test/half_width_95" not in reported and "test/nll" not in reported
+    assert "test/rmse" in reported

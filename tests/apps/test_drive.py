@@ -271,3 +271,157 @@ def test_the_tradeoff_keeps_total_and_epistemic_variance_apart(tmp_path):
     assert rows[("network", "")]["seeds"] == 1
     assert rows[("shared", "total")]["mean_share"] == pytest.approx(0.7)
     assert rows[("shared", "epistemic")]["mean_share"] == pytest.approx(0.15)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key"),
+    [
+        (("control.share=conformal",), "control.share=conformal needs conformal intervals"),
+        (("control=conformal", "conformal=none"), "control.share=conformal needs conformal intervals"),
+        (("control=conformal", "control.tolerance=0"), "control.tolerance must be > 0"),
+        (("control=conformal", "control.tolerance=-0.01"), "control.tolerance must be > 0"),
+        (("control=conformal", "control.level=0.9"), "control.level must be one of conformal.levels"),
+        (("conformal=split", "control.level=0.5"), "control.level must be one of conformal.levels"),
+        (("replay.tolerances=[0.01,0]",), "replay.tolerances must be"),
+        (("control=conformal", "control.uncertainty=epistemic"), "control.uncertainty=epistemic"),
+    ],
+)
+def test_bad_conformal_share_input_names_the_key(tmp_path, overrides, key):
+    with pytest.raises(ConfigError, match=f"^{key}"):
+        run_drive(tmp_path, *SHORT, *overrides)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_the_conformal_episode_hands_over_where_the_interval_is_wide(tmp_path):
+    record = run_drive(
+        tmp_path,
+        *SHORT,
+        "output.animation=false",
+        "output.plot=false",
+        "sim.conditions=[[0,clear],[1.5,night]]",
+        "control=conformal",
+        "human=expert",
+    )
+    assert (record["share"], record["tolerance"], record["level"]) == ("conformal", 0.01, 0.95)
+    assert record["kappa"] is None and record["var_unit"] is None and record["policy"] == "shared"
+    assert record["conformal"]["kind"] == "aci" and record["conformal"]["level"] == 0.95
+    trace = np.load(tmp_path / "trace.npz")
+    np.testing.assert_array_equal(trace["share"], trace["half_width"] > 0.01)
+    by = record["by_condition"]
+    assert by["night"]["mean_share"] == 1.0 and by["clear"]["mean_share"] == 0.0  # 2 sigma: 0.002 / 0.04
+    held = np.abs(trace["u_human"] - trace["u_net"]) <= trace["half_width"]
+    assert record["conformal"]["coverage"] == pytest.approx(held.mean())
+
+
+def test_replay_rows_per_tolerance_sit_beside_the_kappa_rows(tmp_path):
+    record = run_drive(
+        tmp_path,
+        "task=replay",
+        *TINY_LOG,
+        "replay.kappas=[0,1,inf]",
+        "replay.tolerances=[0.05,0.02,0.015,0.01,0.002]",
+        "conformal=split",
+        "perception.oracle.var.clear=1e-4",
+        "perception.oracle.correlation_s=0",
+    )
+    rows = record["replay"]
+    kappa = [r for r in rows if r["share"] == "variance"]
+    conformal = [r for r in rows if r["share"] == "conformal"]
+    assert [r["kappa"] for r in kappa] == [0.0, 1.0, math.inf] and len(rows) == 8
+    assert [r["tolerance"] for r in conformal] == [0.05, 0.02, 0.015, 0.01, 0.002]
+    assert all(set(r) >= set(kappa[0]) for r in conformal)  # the same columns, kappa null
+    arrays = np.load(tmp_path / "replay.npz")
+    for r in conformal:
+        assert r["mean_share"] == pytest.approx(np.mean(arrays["half_width"] > r["tolerance"]))
+    shares = [r["mean_share"] for r in conformal]
+    assert shares == sorted(shares) and shares[0] == 0.0 and shares[-1] == 1.0
+    # split conformal on the oracle's own draws: its 95% half-width is about 1.96 sigma = 0.0196 1/m
+    assert record["conformal"]["mean_half_width"] == pytest.approx(0.0196, rel=0.1)
+    assert (tmp_path / "replay.png").exists()
+
+
+def test_the_tradeoff_keeps_the_conformal_rule_apart_at_equal_share(tmp_path):
+    def episode(job: int, policy: str, rule: dict, seed: int, share: float) -> None:
+        metrics = dict.fromkeys(AVERAGED, 0.0) | {"mean_share": share, "time_to_first_departure_s": None}
+        record = {"task": "episode", "policy": policy, "uncertainty": "total", "seed": seed} | rule
+        (tmp_path / str(job)).mkdir()
+        (tmp_path / str(job) / "metrics.json").write_text(json.dumps(record | {"episode": metrics}))
+
+    variance = {"share": "variance", "tolerance": None, "level": None}
+
+    def tolerance(t: float) -> dict:
+        rule = {"share": "conformal", "kappa": None, "tolerance": t, "level": 0.95}
+        return rule | {"conformal": {"kind": "aci"}}
+
+    jobs = [
+        ("network", variance | {"kappa": 0.0}, 0, 0.0),
+        ("shared", variance | {"kappa": 1.0}, 0, 0.5),
+        ("shared", tolerance(0.01), 0, 0.4),
+        ("shared", tolerance(0.01), 1, 0.6),
+        ("shared", tolerance(0.002), 0, 0.9),
+        ("network", tolerance(math.inf), 0, 0.0),
+    ]
+    for job, (policy, rule, seed, share) in enumerate(jobs):
+        episode(job, policy, rule, seed, share)
+    rows = write_tradeoff(tmp_path)
+    assert [(r["policy"], r["share"], r["kappa"], r["tolerance"]) for r in rows] == [
+        ("network", "", 0.0, None),
+        ("shared", "variance", 1.0, None),
+        ("shared", "conformal", None, 0.01),
+        ("shared", "conformal", None, 0.002),
+    ]
+    assert rows[0]["seeds"] == 1 and rows[2]["seeds"] == 2
+    assert rows[2]["mean_share"] == pytest.approx(0.5) and rows[2]["tracker"] == "aci"
+    from bayesdrive.control.plots import _rule_curves
+
+    curves = _rule_curves([r for r in rows if r["policy"] == "shared"])
+    assert {knob: len(line) for (_, knob), line in curves.items()} == {"kappa": 1, "tolerance": 2}
+    assert (tmp_path / "tradeoff.png").exists()
+
+
+@pytest.fixture
+def small_checkpoint(make_config, tmp_path):
+    """A checkpoint as training writes it, of a small untrained network, with (or without) the final
+    validation predictions that calibrate conformal intervals."""
+    import torch
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    from bayesdrive.metrics.recalibration import Recalibration
+    from bayesdrive.models.module import calibration_state
+
+    def make(calibrated: bool) -> Path:
+        cfg = make_config(
+            "data.image_shape=[3,53,64]", "model.net.conv_channels=[4,4,4,4,4]", "model.net.fc_widths=[16,8]"
+        )
+        torch.manual_seed(0)
+        module = instantiate(cfg.model)
+        module.set_label_statistics(0.0, 0.02)
+        module.recalibration = Recalibration("tau", tau_inv=1e-5)
+        module.run_config = OmegaConf.to_container(cfg, resolve=True)
+        state = {"state_dict": module.state_dict()}
+        module.on_save_checkpoint(state)
+        if calibrated:
+            rng = np.random.default_rng(0)
+            target = rng.normal(0, 0.02, 300)
+            frames = {"target": target, "mean": np.zeros(300), "var": np.full(300, 4e-4)}
+            frames |= {"time_s": np.tile(np.arange(100) * 0.05, 3), "drive": np.repeat(["a", "b", "c"], 100)}
+            state["bayesdrive"]["calibration"] = calibration_state(frames)
+        path = tmp_path / f"model_{calibrated}.ckpt"
+        torch.save(state, path)
+        return path
+
+    return make
+
+
+def test_the_network_calibrates_on_the_checkpoints_validation_frames(tmp_path, small_checkpoint):
+    drive_args = ("sim.duration_s=0.5", "mc.samples=2", "output.animation=false", "output.plot=false")
+    drive_args += ("control=conformal",)
+    record = run_drive(tmp_path / "drive", f"ckpt={small_checkpoint(True)}", *drive_args)
+    assert record["perception"] == "network" and record["share"] == "conformal"
+    trace = np.load(tmp_path / "drive" / "trace.npz")
+    assert np.all(np.isfinite(trace["half_width"])) and np.all(trace["half_width"] > 0)
+    np.testing.assert_array_equal(trace["share"], trace["half_width"] > 0.01)
+    old = small_checkpoint(False)
+    with pytest.raises(ConfigError, match=f"^ckpt: {old} holds no validation predictions"):
+        run_drive(tmp_path / "old", f"ckpt={old}", *drive_args)

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import torch
 from omegaconf import DictConfig
 
 from bayesdrive import figures
@@ -172,3 +173,44 @@ def test_missing_checkpoint_is_one_line_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="ckpt: no checkpoint under"):
         find_checkpoints(tmp_path / "empty")
     assert not np.any([p.suffix == ".json" for p in tmp_path.rglob("*")])
+
+
+def test_conformal_intervals_of_a_checkpoint_along_its_test_drive(job: Path, tmp_path: Path) -> None:
+    """Calibrated on the validation predictions the checkpoint keeps; the per-frame file adds up to the
+    summary, and the static split interval held beside it is the tracker's own at step 0 (none moves)."""
+    ckpt = find_checkpoints(job)[0]
+    val = np.load(job / "predictions" / "val.npz")
+    stored = torch.load(ckpt, weights_only=True)["bayesdrive"]["calibration"]
+    order = np.argsort(val["index"])
+    for key in ("target", "mean", "var"):
+        assert np.array_equal(np.sort(stored[key].numpy()), np.sort(val[key][order]))
+    record = evaluation.evaluate(
+        eval_config(tmp_path, job, "mc.samples=5", "conformal=aci", "conformal.window_s=2")
+    )
+    entry = record["checkpoints"][0]
+    evaluation.write_outputs(record, tmp_path / "out")
+    frames = np.load(tmp_path / "out" / json.loads((tmp_path / "out" / "evaluation.json").read_text())[
+        "checkpoints"][0]["predictions"])  # fmt: skip
+    assert (tmp_path / "out" / "conformal_0.png").is_file()
+    held, width = frames["conformal_held_95"], frames["conformal_half_width_95"]
+    assert entry["conformal"]["coverage_95"] == pytest.approx(held.mean())
+    assert entry["conformal"]["n"] == len(held) == len(frames["target"])
+    bounded = np.isfinite(width)
+    assert np.array_equal(held[bounded], np.abs(frames["target"] - frames["mean"])[bounded] <= width[bounded])
+    assert entry["conformal"]["mc_coverage_95"] == pytest.approx(entry["t"]["metrics"]["coverage_95"][-1])
+
+
+def test_a_checkpoint_without_validation_predictions_is_refused_for_conformal(
+    job: Path, tmp_path: Path
+) -> None:
+    state = torch.load(find_checkpoints(job)[0], weights_only=True)
+    del state["bayesdrive"]["calibration"]
+    old = tmp_path / "old.ckpt"
+    torch.save(state, old)
+    with pytest.raises(ConfigError, match="holds no validation predictions to calibrate conformal"):
+        evaluation.evaluate(
+            eval_config(tmp_path, old, "mc.samples=2", "conformal=split", "conformal.window_s=2")
+        )
+    assert (
+        evaluation.evaluate(eval_config(tmp_path, old, "mc.samples=2"))["checkpoints"][0]["conformal"] is None
+    )

@@ -42,6 +42,31 @@ def test_job_writes_the_record_and_predictions(make_config, tmp_path: Path) -> N
     assert len(on_disk["curves"]["val"]["reliability"]["observed"]) == 20
 
 
+def test_the_test_pass_gets_conformal_intervals_calibrated_on_validation(make_config, tmp_path: Path) -> None:
+    """metrics.json `conformal.test`, the per-frame half-widths and hits in predictions/test.npz, the
+    figure, and the numbers in the CSV logger; a window the test drive cannot hold stops before training."""
+    record = train(make_config("conformal=pid", "conformal.window_s=2", "logger=csv"))
+    section = record["conformal"]["test"]
+    assert section["kind"] == "pid" and section["score"] == "normalized" and section["n"] == 16
+    pred = np.load(tmp_path / "predictions" / "test.npz")
+    for level in ("68", "95"):
+        held = pred[f"conformal_held_{level}"]
+        assert section[f"coverage_{level}"] == pytest.approx(held.mean())
+        assert np.array_equal(
+            held, np.abs(pred["target"] - pred["mean"]) <= pred[f"conformal_half_width_{level}"]
+        )
+    assert section["mc_coverage_95"] == pytest.approx(record["test"]["coverage_95"])
+    assert (tmp_path / "conformal_test.png").is_file()
+    logged = (next(tmp_path.rglob("metrics.csv"))).read_text().splitlines()[0].split(",")
+    assert "conformal/test/coverage_95" in logged
+    failed = tmp_path / "short"
+    with pytest.raises(
+        ConfigError, match="conformal.window_s=10 is longer than the longest stretch of split test"
+    ):
+        train(make_config("conformal=aci", output_dir=failed))
+    assert not (failed / "checkpoints").exists()
+
+
 def test_same_seed_same_numbers_other_seed_other_numbers(make_config, tmp_path: Path) -> None:
     a = train(make_config("seed=1", output_dir=tmp_path / "a"))
     b = train(make_config("seed=1", output_dir=tmp_path / "b"))

@@ -11,6 +11,7 @@ p_holm accounts for everything the report tested.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -121,6 +122,7 @@ def compare(
     if strict_claims:
         check_claims(claims, jobs)
     claim_metrics = [m for c in claims for m in (c.metric, c.beside) if m]
+    metrics = [m for m in metrics if any(not math.isnan(j.value(m)) for j in jobs)]  # none reports it: out
     metrics = list(dict.fromkeys([*metrics, *claim_metrics]))
     factors = {label: members[0].factors for label, members in grouped.items()}
     summary = {

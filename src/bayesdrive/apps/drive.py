@@ -2,8 +2,10 @@
 
 An episode writes `metrics.json` (the common record plus `episode`, `by_condition`), `trace.npz` (every
 step), `trajectory.png` and `animation.gif`; a replay writes `metrics.json` with `replay` rows per kappa
-and `replay.png`. `ckpt=null` drives with the oracle perception (see perception.py), so a fresh clone
-runs without training.
+(and per tolerance of the conformal rule) and `replay.png`. `ckpt=null` drives with the oracle perception
+(see perception.py), so a fresh clone runs without training. With `conformal=<kind>` the network's command
+has online conformal intervals, calibrated on the perception's validation frames; `control=conformal`
+hands over on their width.
 """
 
 from __future__ import annotations
@@ -19,16 +21,19 @@ from omegaconf import DictConfig, OmegaConf
 
 from bayesdrive.apps.replay import replay_job
 from bayesdrive.config import validate_drive
-from bayesdrive.control.blend import ShareRule
+from bayesdrive.conformal.online import ConformalConfig
+from bayesdrive.control.blend import CONFORMAL, SHARE_RULES, ConformalShare, ShareRule, variance_unit
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman, build_human
+from bayesdrive.control.intervals import FrameIntervals, covered
 from bayesdrive.control.metrics import by_condition, episode_metrics
 from bayesdrive.control.perception import NetworkPerception, OraclePerception, Perception
 from bayesdrive.control.plots import animation, trajectory_plot
 from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
-from bayesdrive.errors import ConfigError, unwrapped_input_errors
+from bayesdrive.errors import ConfigError, check, unwrapped_input_errors
 from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.records import atomic_write, atomic_write_json, job_record
+from bayesdrive.seeding import derived_seed
 from bayesdrive.tracking.jobs import log_job
 
 log = logging.getLogger(__name__)
@@ -43,7 +48,7 @@ def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
             label_scale=float(cfg.perception.oracle.label_scale),
         )
         return oracle, tuple(int(v) for v in cfg.sim.image_size)  # type: ignore[return-value]
-    from bayesdrive.models.checkpoints import checkpoint_config, load_predictor
+    from bayesdrive.models.checkpoints import checkpoint_config, load_module
 
     path = Path(str(cfg.ckpt))
     if not path.is_file():
@@ -51,17 +56,39 @@ def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
     data = checkpoint_config(path)["data"]
     shape, color = data["image_shape"], str(data.get("color", "rgb"))
     mc: SamplerConfig = OmegaConf.to_object(cfg.mc)  # type: ignore[assignment]
-    predictor = load_predictor(path, mc)
+    module = load_module(path)
     perception = NetworkPerception(
-        predictor, mc.samples, color=color, uncertainty=str(cfg.control.uncertainty)
+        module.predictor_with(mc),
+        mc.samples,
+        color=color,
+        uncertainty=str(cfg.control.uncertainty),
+        calibration=module.calibration,
     )
     return perception, (int(shape[1]), int(shape[2]))
 
 
-def build_rule(cfg: DictConfig, perception: Perception) -> ShareRule:
+def build_rule(cfg: DictConfig, perception: Perception) -> ShareRule | ConformalShare:
     c = cfg.control
-    unit = perception.label_scale**2 if c.var_unit is None else float(c.var_unit)
+    check(c.share in SHARE_RULES, "control.share", f"one of {', '.join(SHARE_RULES)}", c.share)
+    if c.share == CONFORMAL:
+        return ConformalShare(tolerance=float(c.tolerance), level=float(c.level))
+    unit = variance_unit(c.var_unit, perception.label_scale)
     return ShareRule(kappa=float(c.kappa), mode=str(c.share), var_unit=unit)
+
+
+def build_intervals(cfg: DictConfig, perception: Perception) -> FrameIntervals | None:
+    """The conformal intervals of `conformal=<kind>` at `control.level`, calibrated on the perception's
+    validation frames (the oracle's: draws of its own error in clear weather); None for `conformal=none`."""
+    settings: ConformalConfig = OmegaConf.to_object(cfg.conformal)  # type: ignore[assignment]
+    if settings.kind == "none":
+        return None
+    calibration = perception.calibration(derived_seed(int(cfg.seed), "oracle-calibration"), 1.0 / cfg.sim.hz)
+    if calibration is None:
+        raise ConfigError(
+            f"ckpt: {cfg.ckpt} holds no validation predictions to calibrate conformal.kind={settings.kind} "
+            "on (train.py stores them in the checkpoints it writes)"
+        )
+    return FrameIntervals(settings, calibration, float(cfg.control.level))
 
 
 @unwrapped_input_errors()
@@ -71,17 +98,19 @@ def drive(cfg: DictConfig) -> dict[str, Any]:
     started = time.time()
     perception, size = build_perception(cfg)
     rule = build_rule(cfg, perception)
+    intervals = build_intervals(cfg, perception)
     job = replay_job if cfg.task == "replay" else episode_job
-    return job(cfg, perception, size, rule, build_human(cfg.human), started)
+    return job(cfg, perception, size, rule, build_human(cfg.human), started, intervals)
 
 
 def episode_job(
     cfg: DictConfig,
     perception: Perception,
     size: tuple[int, int],
-    rule: ShareRule,
+    rule: ShareRule | ConformalShare,
     human: SimulatedHuman,
     started: float,
+    intervals: FrameIntervals | None = None,
 ) -> dict[str, Any]:
     """A closed-loop episode on a generated road; `size` is the camera frame (H, W) the perception takes."""
     out = Path(cfg.paths.output_dir)
@@ -101,6 +130,7 @@ def episode_job(
         duration_s=float(sim.duration_s),
         abort_m=float(sim.abort_m),
         schedule=Schedule(OmegaConf.to_container(sim.conditions)),  # type: ignore[arg-type]
+        intervals=intervals,
     )
     every = int(cfg.output.animation_every) if cfg.output.animation else 0
     trace, frames = episode.run(int(cfg.seed), keep_every=every)
@@ -124,15 +154,14 @@ def episode_job(
         status,
         task="episode",
         policy=rule.policy,
-        kappa=rule.kappa,
-        share=rule.mode,
+        **rule_fields(rule),
         uncertainty=str(cfg.control.uncertainty),
-        var_unit=rule.var_unit,
         perception="oracle" if cfg.ckpt is None else "network",
         method=perception.method,
         human=episode.human.name,
         episode=metrics,
         by_condition=by_condition(trace),
+        **({} if intervals is None else {"conformal": episode_intervals(intervals, trace)}),
         files=files,
         runtime_s=round(time.time() - started, 2),
     )
@@ -142,10 +171,36 @@ def episode_job(
     return record
 
 
+def rule_fields(rule: ShareRule | ConformalShare) -> dict[str, Any]:
+    """What names the share rule in a record: kappa and var_unit, or the conformal tolerance and level
+    (the others null), so the trade-off groups the two rules apart."""
+    if isinstance(rule, ConformalShare):
+        return {"kappa": None, "share": rule.mode, "var_unit": None} | {
+            "tolerance": rule.tolerance,
+            "level": rule.level,
+        }
+    return {"kappa": rule.kappa, "share": rule.mode, "var_unit": rule.var_unit} | {
+        "tolerance": None,
+        "level": None,
+    }
+
+
+def episode_intervals(intervals: FrameIntervals, trace: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The tracker and how often the human's command fell inside the network command's interval."""
+    held = covered(trace["u_human"], trace["u_net"], trace["half_width"])
+    return intervals.summary(held, trace["half_width"])
+
+
+def rule_name(record: dict[str, Any]) -> str:
+    if record["share"] == CONFORMAL:
+        return f"conformal tolerance={record['tolerance']:g} level={record['level']:g}"
+    return f"kappa={record['kappa']:g}" if record["kappa"] is not None else "kappa=inf"
+
+
 def _print(record: dict[str, Any]) -> None:
     ep = record["episode"]
     print(
-        f"{record['policy']} kappa={record['kappa']:g} ({record['status']}): "
+        f"{record['policy']} {rule_name(record)} ({record['status']}): "
         f"{ep['distance_km'] * 1000:.0f} m, mean |e| {ep['mean_abs_offset_m']:.3f} m, "
         f"{ep['departures']} departures, mean s {ep['mean_share']:.3f}, "
         f"{ep['interventions']} interventions, "

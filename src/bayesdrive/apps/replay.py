@@ -2,6 +2,11 @@
 simulated human tracks the logged command, and the blend is scored against the logged command for every
 kappa.
 
+With `conformal=<kind>` the network's prediction also has an online conformal interval, labelled by the
+logged curvature (what the person steered) and run along the drives in time order, and every tolerance of
+`replay.tolerances` gives a row of the conformal rule (s = 1 where the half-width exceeds it) beside the
+kappa rows: the two rules read at equal mean share.
+
 Open loop: the car's path is the recorded one, so this measures the command the blend would have given,
 not where the car would have gone. The human's ideal command is the recorded one (they drove the log);
 delay, noise and lapses make it human. Any data source of `data=` works (its split `replay.split`).
@@ -17,11 +22,12 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig
 
-from bayesdrive.control.blend import ShareRule
+from bayesdrive.control.blend import ConformalShare, ShareRule, variance_unit
 from bayesdrive.control.humans import SimulatedHuman
+from bayesdrive.control.intervals import FrameIntervals
 from bayesdrive.control.perception import Perception
 from bayesdrive.control.plots import replay_plot
-from bayesdrive.control.recorded import drive_order, frame_dt, kappa_rows, track_drives
+from bayesdrive.control.recorded import drive_order, frame_dt, kappa_rows, tolerance_rows, track_drives
 from bayesdrive.data.conditions import condition_names
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.frames import FrameSet
@@ -35,13 +41,18 @@ def replay_job(
     cfg: DictConfig,
     perception: Perception,
     size: tuple[int, int],
-    rule: ShareRule,
+    rule: ShareRule | ConformalShare,
     human: SimulatedHuman,
     started: float,
+    intervals: FrameIntervals | None = None,
 ) -> dict[str, Any]:
-    """Every kappa of `replay.kappas` on the recorded drives of `data`, with `rule`'s share mode and unit."""
+    """Every kappa of `replay.kappas` on the recorded drives of `data`, with `rule`'s share mode and unit
+    (the paper's variance rule where `rule` is the conformal one), and with `intervals` every tolerance of
+    `replay.tolerances`."""
     out = Path(cfg.paths.output_dir)
-    unit = rule.var_unit
+    conformal = isinstance(rule, ConformalShare)
+    unit = variance_unit(cfg.control.var_unit, perception.label_scale) if conformal else rule.var_unit
+    mode = "variance" if conformal else rule.mode
     datamodule = build_datamodule(cfg.data)
     datamodule.setup()
     frames: FrameSet = datamodule.frames
@@ -74,11 +85,25 @@ def replay_job(
     kappas = [float(k) for k in cfg.replay.kappas]
     inter = cfg.control.intervention
     intervention = (float(inter.threshold), int(inter.steps))
-    rows = kappa_rows(
-        target, mean, var, u_human, kappas, var_unit=unit, mode=rule.mode, intervention=intervention
-    )
-    out.mkdir(parents=True, exist_ok=True)
+    rows = [
+        {"share": mode} | row
+        for row in kappa_rows(
+            target, mean, var, u_human, kappas, var_unit=unit, mode=mode, intervention=intervention
+        )
+    ]
     arrays = {"target": target, "mean": mean, "var": var, "human": u_human}
+    extra: dict[str, Any] = {}
+    if intervals is not None:  # the drives in the order `drive_order` gives them, each in time order
+        half_width, held = intervals.sequence(target, mean, var)
+        tolerances = [float(t) for t in cfg.replay.tolerances]
+        rows += tolerance_rows(
+            target, mean, half_width, u_human, tolerances, level=intervals.level, intervention=intervention
+        )
+        arrays |= {"half_width": half_width, "held": held}
+        extra["conformal"] = intervals.summary(held, half_width)
+    if conformal:
+        extra |= {"tolerance": rule.tolerance, "level": rule.level}
+    out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "replay.npz", lambda f: np.savez(f, **arrays))
     replay_plot(out / "replay.png", rows)
     record = job_record(
@@ -87,6 +112,7 @@ def replay_job(
         task="replay",
         share=rule.mode,
         var_unit=unit,
+        **extra,
         human=human.name,
         perception="oracle" if cfg.ckpt is None else "network",
         method=perception.method,
@@ -100,9 +126,12 @@ def replay_job(
     log_job(cfg, record, out)
     atomic_write_json(out / "metrics.json", record)
     for r in rows:
-        kappa = "inf" if math.isinf(r["kappa"]) else f"{r['kappa']:g}"
+        if r["share"] == "conformal":
+            name = f"tolerance={r['tolerance']:g}"
+        else:
+            name = "kappa=" + ("inf" if math.isinf(r["kappa"]) else f"{r['kappa']:g}")
         print(
-            f"kappa={kappa:>6s} {r['policy']:7s} rmse {r['rmse']:.5f}  mae {r['mae']:.5f}  "
+            f"{name:>16s} {r['policy']:7s} rmse {r['rmse']:.5f}  mae {r['mae']:.5f}  "
             f"mean s {r['mean_share']:.3f}  rmse at the same constant s {r['rmse_same_effort']:.5f}  "
             f"interventions {r['interventions']}"
         )

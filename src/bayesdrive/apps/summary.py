@@ -7,7 +7,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from bayesdrive.metrics.registry import BASELINES, CONVERGENCE, PARTS, SUMMARY
+from bayesdrive.metrics.registry import BASELINES, CONFORMAL, CONVERGENCE, PARTS, SUMMARY
 
 
 def _fmt(value: Any) -> str:
@@ -34,6 +34,9 @@ def print_summary(record: dict[str, Any], console: Console | None = None) -> Non
         table.add_row(key, *(_fmt(record[s].get(key)) for s in splits))
     for key in BASELINES:
         table.add_row(f"baseline {key}", *(_fmt(baselines.get(s, {}).get(key)) for s in splits))
+    conformal = record.get("conformal", {})
+    for key in CONFORMAL if conformal else ():
+        table.add_row(f"conformal {key}", *(_fmt(conformal.get(s, {}).get(key, "")) for s in splits))
     conv = record.get("convergence", {})
     for key in CONVERGENCE:
         table.add_row(key, _fmt(conv.get(key)), *([""] * (len(splits) - 1)))

@@ -20,15 +20,18 @@ from omegaconf import DictConfig, OmegaConf
 
 from bayesdrive.apps.summary import print_summary
 from bayesdrive.config import validate
+from bayesdrive.conformal import ConformalConfig, conformal_split
+from bayesdrive.conformal.summary import check_window
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.data.report import data_sections
 from bayesdrive.distributed import is_rank_zero
 from bayesdrive.errors import input_error
+from bayesdrive.figures import conformal_figure
 from bayesdrive.mc.sampling import resolve_precision
 from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics import convergence_summary
 from bayesdrive.models import SteeringModule
-from bayesdrive.models.checkpoints import store_recalibration
+from bayesdrive.models.checkpoints import calibration_frames, store_recalibration
 from bayesdrive.records import atomic_write, atomic_write_json, job_record
 from bayesdrive.tracking import finish_runs
 
@@ -136,7 +139,8 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
 
     datamodule = build_datamodule(cfg.data)
     model: SteeringModule = hydra.utils.instantiate(cfg.model)
-    model.set_label_statistics(*datamodule.train_label_stats())
+    model.set_label_statistics(*datamodule.train_label_stats())  # loads the frames
+    _check_conformal_window(cfg, datamodule)
     model.run_config = OmegaConf.to_container(cfg, resolve=True)  # type: ignore[assignment]
     loggers = _instantiate_all(cfg.get("logger"))
     callbacks = _instantiate_all(cfg.get("callbacks")) + _trial_callbacks(cfg)
@@ -162,8 +166,13 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
                 trainer.test(model, datamodule=datamodule, ckpt_path=ckpt or None, verbose=False)
 
     results = model.results
+    frames = getattr(datamodule, "frames", None)
+    calibration = (
+        calibration_frames(results["val"]["arrays"], frames) if "val" in results and frames else None
+    )
     if ckpt and trainer.is_global_zero and model.recalibrations:
-        store_recalibration(ckpt, model.recalibration)
+        store_recalibration(ckpt, model.recalibration, calibration)
+    conformal = _conformal_sections(cfg, results, frames, calibration, output_dir, trainer)
     reference = (results.get("val") or {}).get("baselines", {}).get("rmse_zero")
     record = job_record(
         cfg,
@@ -177,6 +186,7 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
         | {"epochs": len(model.history["val_loss"]), **model.history},
         curves={split: r["curves"] for split, r in results.items()},
         recalibration=_recalibration_section(model),
+        **({"conformal": conformal} if conformal else {}),
         timing=_timing_section(timing, model.results),
         runtime_s=round(time.time() - started, 2),
         checkpoint=ckpt,
@@ -206,6 +216,50 @@ def _timing_section(timing: dict[str, float], results: dict[str, dict[str, Any]]
     if n and timing.get("test_s"):
         timing["test_frames_per_s"] = round(n / timing["test_s"], 1)
     return timing
+
+
+def _check_conformal_window(cfg: DictConfig, datamodule: Any) -> None:
+    """Before training: the test split must hold a whole `conformal.window_s` of one drive."""
+    frames = getattr(datamodule, "frames", None)
+    if cfg.conformal.kind == "none" or not cfg.test or frames is None:
+        return
+    test = frames.indices("test")
+    check_window(float(cfg.conformal.window_s), frames.drive[test], frames.time_s[test], "split test")
+
+
+def _conformal_sections(
+    cfg: DictConfig,
+    results: dict[str, dict[str, Any]],
+    frames: Any,
+    calibration: dict[str, Any] | None,
+    output_dir: Path,
+    trainer: pl.Trainer,
+) -> dict[str, Any]:
+    """`conformal` of metrics.json per split the validation frames calibrate (test); the per-frame
+    half-widths and hits join the split's predictions, the figure the run folder, the numbers the loggers."""
+    settings: ConformalConfig = OmegaConf.to_object(cfg.conformal)  # type: ignore[assignment]
+    if settings.kind == "none" or calibration is None:
+        return {}
+    sections = {}
+    for split, result in results.items():
+        if split == "val":
+            continue
+        frame_arrays = calibration_frames(result["arrays"], frames)
+        arrays, sections[split] = conformal_split(settings, frame_arrays, calibration)
+        result["arrays"] |= arrays
+        if trainer.is_global_zero:
+            fig = conformal_figure(frame_arrays, arrays, sections[split], settings.levels)
+            fig.savefig(output_dir / f"conformal_{split}.png", dpi=120)
+    flat = {
+        f"conformal/{split}/{k}": float(v)
+        for split, section in sections.items()
+        for k, v in section.items()
+        if isinstance(v, int | float) and not isinstance(v, bool)
+    }
+    for lg in trainer.loggers if trainer.is_global_zero else ():
+        lg.log_metrics(flat)
+        lg.save()
+    return sections
 
 
 def _recalibration_section(model: SteeringModule) -> dict[str, Any]:

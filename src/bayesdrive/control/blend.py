@@ -4,6 +4,10 @@
 deviation instead of the variance, `smooth` saturates softly, s = 1 - exp(-kappa * Var), so small
 variances already hand over a little and s never jumps to exactly 1. kappa = inf is the human-only
 baseline (s = 1 everywhere), kappa = 0 the network-only one (s = 0).
+
+`ConformalShare` (`control.share=conformal`) reads no variance: it hands over (s = 1) wherever the online
+conformal interval of the network's command is wider than a tolerance in 1/m, a width that, unlike
+kappa * Var, says how far off the command may be at a stated coverage.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from numpy.typing import ArrayLike
 from bayesdrive.errors import check
 
 SHARE_MODES = ("variance", "sigma", "smooth")
+CONFORMAL = "conformal"
+SHARE_RULES = (*SHARE_MODES, CONFORMAL)  # every value of control.share
 
 
 def human_share(var: ArrayLike, kappa: float, mode: str = "variance") -> np.ndarray:
@@ -64,4 +70,45 @@ class ShareRule:
     def blend(self, u_net: ArrayLike, u_human: ArrayLike, var: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(u, s): the blended command and the human share used."""
         s = self.share(var)
+        return (1.0 - s) * np.asarray(u_net, dtype=np.float64) + s * np.asarray(u_human, dtype=np.float64), s
+
+
+def variance_unit(var_unit: float | None, label_scale: float) -> float:
+    """`control.var_unit`, or the square of the network's label scale where it is null."""
+    return label_scale**2 if var_unit is None else float(var_unit)
+
+
+@dataclass(frozen=True)
+class ConformalShare:
+    """s = 1 where the conformal interval's half-width (1/m) at `level` exceeds `tolerance`, else 0.
+
+    The half-width comes from the frame's online conformal threshold (`control.intervals`); an unbounded
+    interval hands over, tolerance = inf never does (network only).
+    """
+
+    tolerance: float
+    level: float
+    mode: str = CONFORMAL
+
+    def __post_init__(self) -> None:
+        check(self.tolerance > 0, "control.tolerance", "> 0 (1/m)", self.tolerance)
+        check(0 < self.level < 1, "control.level", "in (0, 1)", self.level)
+
+    @property
+    def policy(self) -> str:
+        return "network" if math.isinf(self.tolerance) else "shared"
+
+    @property
+    def kappa(self) -> None:
+        """No kappa: records write null, and the rule is named by share, tolerance and level."""
+        return None
+
+    def share(self, half_width: ArrayLike) -> np.ndarray:
+        return (np.asarray(half_width, dtype=np.float64) > self.tolerance).astype(np.float64)
+
+    def blend(
+        self, u_net: ArrayLike, u_human: ArrayLike, half_width: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(u, s) from the frame's half-width; u is the network's or the human's command, never a mix."""
+        s = self.share(half_width)
         return (1.0 - s) * np.asarray(u_net, dtype=np.float64) + s * np.asarray(u_human, dtype=np.float64), s

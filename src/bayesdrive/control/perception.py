@@ -5,6 +5,10 @@
 persistent Gaussian error whose variance it reports honestly, one variance per condition (small in
 clear weather, large at night or in fog), so the blend and the hand-over can be studied without a
 network. Both take the whole batch of one drive (replay) or one frame (closed loop).
+
+`calibration` gives the validation frames that calibrate conformal intervals: the checkpoint's stored
+final validation predictions for the network; for the oracle, draws of its own error model in clear
+weather (it has no validation split, and its error model is all there is to know about it).
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ class Perception(Protocol):
     method: str | None  # the network's uncertainty method; None for the oracle
 
     def reset(self, seed: int, dt: float) -> None: ...
+
+    def calibration(self, seed: int, dt: float) -> dict[str, np.ndarray] | None: ...
 
     def predict(
         self, frames: np.ndarray, truth: np.ndarray, conditions: list[str]
@@ -65,6 +71,17 @@ class OraclePerception:
         parts = [p for p in condition.split("+") if p != "clear"]
         return float(self.var.get("clear", 0.0)) + sum(float(self.var.get(p, 0.0)) for p in parts)
 
+    def calibration(self, seed: int, dt: float, frames: int = 1000) -> dict[str, np.ndarray]:
+        """`frames` clear-weather predictions of a road of zero curvature, seeded by `seed`, as one drive
+        in time order: independent draws of this oracle's error (its AR(1) process without the
+        correlation, the same marginal), so 1000 frames are 1000 samples of it, not 50 s of one."""
+        twin = OraclePerception(dict(self.var), 0.0, self.label_scale)
+        twin.reset(seed, dt)
+        truth = np.zeros(frames)
+        mean, var = twin.predict(np.empty((frames, 0)), truth, ["clear"] * frames)
+        drive = {"drive": np.full(frames, "oracle"), "time_s": np.arange(frames) * dt}
+        return {"target": truth, "mean": mean, "var": var} | drive
+
     def predict(
         self, frames: np.ndarray, truth: np.ndarray, conditions: list[str]
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -87,6 +104,7 @@ class NetworkPerception:
         batch: int = 256,
         color: str = "rgb",
         uncertainty: str = "total",
+        calibration: dict[str, np.ndarray] | None = None,
     ) -> None:
         check(samples >= 1, "mc.samples", ">= 1", samples)
         self.part = None if uncertainty == "total" else f"{uncertainty}_var"
@@ -101,9 +119,13 @@ class NetworkPerception:
         self.batch = batch
         self.label_scale = float(predictor.label_scale)
         self.method = predictor.method.name
+        self.validation = calibration  # the checkpoint's final validation predictions, if it holds them
 
     def reset(self, seed: int, dt: float) -> None:
         torch.manual_seed(derived_seed(seed, "drive-mc"))
+
+    def calibration(self, seed: int, dt: float) -> dict[str, np.ndarray] | None:
+        return self.validation
 
     def predict(
         self, frames: np.ndarray, truth: np.ndarray, conditions: list[str]

@@ -114,18 +114,18 @@ def tradeoff_plot(
     x: str = "mean_share",
     ys: Sequence[str] = ("departures_per_km", "mean_abs_offset_m"),
 ) -> None:
-    """Safety (each of `ys`) against human effort (x) for shared control over kappa, both baselines marked."""
+    """Safety (each of `ys`) against human effort (x), one curve per share rule: over kappa for the
+    variance rules, over the tolerance for the conformal one, so the two read at equal human share; both
+    baselines marked."""
     fig, axes = plt.subplots(1, len(ys), figsize=(5.5 * len(ys), 4.5), squeeze=False)
-    shared = sorted((r for r in rows if r["policy"] == "shared"), key=lambda r: r["kappa"])
-    parts = sorted({r["uncertainty"] for r in shared})
+    curves = _rule_curves([r for r in rows if r["policy"] == "shared"])
     for ax, y in zip(axes[0], ys, strict=True):
-        for part in parts:
-            line = [r for r in shared if r["uncertainty"] == part]
-            label = "shared (kappa)" if len(parts) == 1 else f"shared (kappa), {part} variance"
-            ax.plot([r[x] for r in line], [r[y] for r in line], "o-", label=label)
+        for (label, knob), line in curves.items():
+            style = "o-" if knob == "kappa" else "D--"
+            ax.plot([r[x] for r in line], [r[y] for r in line], style, label=label)
             for r in line:
                 ax.annotate(
-                    f"{r['kappa']:g}", (r[x], r[y]), textcoords="offset points", xytext=(4, 4), fontsize=8
+                    f"{r[knob]:g}", (r[x], r[y]), textcoords="offset points", xytext=(4, 4), fontsize=8
                 )
         for policy, marker in (("network", "s"), ("human", "^")):
             base = [r for r in rows if r["policy"] == policy]
@@ -146,11 +146,36 @@ def tradeoff_plot(
     plt.close(fig)
 
 
+def _rule_curves(shared: list[dict]) -> dict[tuple[str, str], list[dict]]:
+    """(legend label, the knob that moves along it) -> its rows in order: one curve per variance read of
+    the kappa rules, one per (tracker, level, variance read) of the conformal rule."""
+    kappa = sorted((r for r in shared if r.get("share") != "conformal"), key=lambda r: r["kappa"])
+    conformal = sorted(
+        (r for r in shared if r.get("share") == "conformal"), key=lambda r: -float(r["tolerance"])
+    )
+    parts = sorted({r["uncertainty"] for r in kappa})
+    curves: dict[tuple[str, str], list[dict]] = {}
+    for part in parts:
+        label = "shared (kappa)" if len(parts) == 1 else f"shared (kappa), {part} variance"
+        curves[(label, "kappa")] = [r for r in kappa if r["uncertainty"] == part]
+    for r in conformal:
+        tracker = f" {r['tracker']}" if r.get("tracker") else ""
+        label = f"conformal{tracker} {100 * float(r['level']):g}% (tolerance, 1/m)"
+        if r.get("uncertainty", "total") != "total":
+            label += f", {r['uncertainty']} variance"
+        curves.setdefault((label, "tolerance"), []).append(r)
+    return curves
+
+
 def replay_plot(path: Path, rows: list[dict]) -> None:
     """Blended-command RMSE (and that of a constant share of the same mean) and mean s against kappa;
-    the baselines as horizontal lines."""
-    finite = [r for r in rows if r["policy"] == "shared"]
-    fig, ax = plt.subplots(figsize=(6, 4))
+    the baselines as horizontal lines. With conformal rows, a second panel: RMSE against mean s for both
+    rules, each tolerance a point, so they compare at equal human share."""
+    kappa_rows = [r for r in rows if r.get("share") != "conformal"]
+    tolerance_rows = [r for r in rows if r.get("share") == "conformal"]
+    finite = [r for r in kappa_rows if r["policy"] == "shared"]
+    fig, axes = plt.subplots(1, 2 if tolerance_rows else 1, figsize=(12 if tolerance_rows else 6, 4))
+    ax = axes[0] if tolerance_rows else axes
     ax.semilogx([r["kappa"] for r in finite], [r["rmse"] for r in finite], "o-", label="blended RMSE (1/m)")
     ax.semilogx(
         [r["kappa"] for r in finite],
@@ -158,7 +183,7 @@ def replay_plot(path: Path, rows: list[dict]) -> None:
         "x:",
         label="constant s, same mean",
     )
-    for r in rows:
+    for r in kappa_rows:
         if r["policy"] != "shared":
             ax.axhline(
                 r["rmse"],
@@ -171,6 +196,24 @@ def replay_plot(path: Path, rows: list[dict]) -> None:
     twin.semilogx([r["kappa"] for r in finite], [r["mean_share"] for r in finite], "k:", label="mean s")
     twin.set(ylabel="mean human share s", ylim=(0, 1.02))
     ax.legend(loc="upper left")
+    if tolerance_rows:
+        _equal_share_panel(axes[1], kappa_rows, tolerance_rows)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _equal_share_panel(ax: plt.Axes, kappa_rows: list[dict], tolerance_rows: list[dict]) -> None:
+    """RMSE against mean s: the kappa rows and the tolerance rows as two curves."""
+    level = 100 * float(tolerance_rows[0]["level"])
+    for rows, style, label, knob in (
+        (kappa_rows, "o-", "variance (kappa)", "kappa"),
+        (tolerance_rows, "D--", f"conformal {level:g}% (tolerance, 1/m)", "tolerance"),
+    ):
+        line = sorted(rows, key=lambda r: r["mean_share"])
+        ax.plot([r["mean_share"] for r in line], [r["rmse"] for r in line], style, label=label)
+        for r in line:
+            xy = (r["mean_share"], r["rmse"])
+            ax.annotate(f"{r[knob]:g}", xy, textcoords="offset points", xytext=(4, 4), fontsize=8)
+    ax.set(xlabel="mean human share s", ylabel="RMSE vs recorded command (1/m)")
+    ax.legend()

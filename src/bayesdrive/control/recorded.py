@@ -2,10 +2,11 @@
 
 On a recorded drive the car's path is the logged one: a simulated human tracks the logged command drive
 by drive (`track_drives`), and the blend is scored against the logged command for every kappa
-(`kappa_rows`). kappa is unitless everywhere: the share is computed from Var / `var_unit`, where
-`var_unit` is the square of the network's label scale (the RMS curvature it was trained on), so kappa = 1
-hands over fully once the network is as unsure as the signal is large. A kappa in m^2 against the raw
-variance (1/m^2), as older evaluations used, is kappa_unitless / label_scale^2.
+(`kappa_rows`), or every tolerance of the conformal rule (`tolerance_rows`). kappa is unitless
+everywhere: the share is computed from Var / `var_unit`, where `var_unit` is the square of the network's
+label scale (the RMS curvature it was trained on), so kappa = 1 hands over fully once the network is as
+unsure as the signal is large. A kappa in m^2 against the raw variance (1/m^2), as older evaluations
+used, is kappa_unitless / label_scale^2.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from bayesdrive.control.blend import ShareRule
+from bayesdrive.control.blend import ConformalShare, ShareRule
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.metrics import count_runs
 from bayesdrive.data.frames import FrameSet
@@ -71,19 +72,53 @@ def kappa_rows(
     for kappa in kappas:
         rule = ShareRule(kappa=float(kappa), mode=mode, var_unit=var_unit)
         u, s = rule.blend(mean, human, var)
-        fixed = (1.0 - s.mean()) * mean + s.mean() * human
-        row = {
-            "kappa": rule.kappa,
-            "policy": rule.policy,
-            "rmse": rmse(target, u),
-            "mae": float(np.mean(np.abs(u - target))),
-            "mean_share": float(np.mean(s)),
-            "rmse_same_effort": rmse(target, fixed),
-        }
-        if intervention is not None:
-            row["interventions"] = count_runs(s > intervention[0], intervention[1])[0]
-        rows.append(row)
+        rows.append(
+            {"kappa": rule.kappa, "policy": rule.policy} | _scores(target, mean, human, u, s, intervention)
+        )
     return rows
+
+
+def tolerance_rows(
+    target: np.ndarray,
+    mean: np.ndarray,
+    half_width: np.ndarray,
+    human: np.ndarray,
+    tolerances: Sequence[float],
+    *,
+    level: float,
+    intervention: tuple[float, int] | None = None,
+) -> list[dict[str, Any]]:
+    """`kappa_rows` of the conformal rule: per tolerance (1/m), s = 1 where `half_width` exceeds it.
+
+    The columns are the kappa rows' (kappa null), so both rules read side by side at equal mean share.
+    """
+    rows = []
+    for tolerance in tolerances:
+        rule = ConformalShare(tolerance=float(tolerance), level=level)
+        u, s = rule.blend(mean, human, half_width)
+        row = {"share": rule.mode, "tolerance": rule.tolerance, "level": level, "kappa": None}
+        rows.append(row | {"policy": rule.policy} | _scores(target, mean, human, u, s, intervention))
+    return rows
+
+
+def _scores(
+    target: np.ndarray,
+    mean: np.ndarray,
+    human: np.ndarray,
+    u: np.ndarray,
+    s: np.ndarray,
+    intervention: tuple[float, int] | None,
+) -> dict[str, Any]:
+    fixed = (1.0 - s.mean()) * mean + s.mean() * human
+    row = {
+        "rmse": rmse(target, u),
+        "mae": float(np.mean(np.abs(u - target))),
+        "mean_share": float(np.mean(s)),
+        "rmse_same_effort": rmse(target, fixed),
+    }
+    if intervention is not None:
+        row["interventions"] = count_runs(s > intervention[0], intervention[1])[0]
+    return row
 
 
 def drive_order(frames: FrameSet, split: str) -> list[np.ndarray]:

@@ -6,17 +6,24 @@ schedule), the perception predicts curvature mean and variance, the human respon
 is its curvature plus, when `net_feedback`, the same lane feedback on the simulator's offset and heading
 (a lane-keeping estimate the car is assumed to have): without it curvature-only steering drifts out of
 any lane, whatever the network's quality.
+
+With `intervals` each step also has the conformal half-width of the network's command: the threshold is
+read before the step's command and the human's command of the step, its label, joins the tracker after
+it, so no step's interval knows the commands of that step or later (`FrameIntervals`); the conformal
+rule hands over on it.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from bayesdrive.control.blend import ShareRule
+from bayesdrive.control.blend import ConformalShare, ShareRule
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman
+from bayesdrive.control.intervals import FrameIntervals
 from bayesdrive.control.perception import Perception
 from bayesdrive.control.world import Bicycle, CarCamera, CarState, Road, parse_condition
 from bayesdrive.errors import ConfigError
@@ -31,6 +38,7 @@ TRACE_KEYS = (
     "mean",
     "var",
     "share",
+    "half_width",  # of the network's command's conformal interval, 1/m (NaN without intervals)
     "u_net",
     "u_human",
     "u",
@@ -71,23 +79,28 @@ class Episode:
     camera: CarCamera
     perception: Perception
     human: SimulatedHuman
-    rule: ShareRule
+    rule: ShareRule | ConformalShare
     feedback: LaneFeedback = field(default_factory=LaneFeedback)
     net_feedback: bool = True
     hz: float = 20.0
     duration_s: float = 30.0
     abort_m: float = 8.0
     schedule: Schedule = field(default_factory=Schedule)
+    intervals: FrameIntervals | None = None  # conformal intervals of the network's command
 
     def __post_init__(self) -> None:
         if not self.hz > 0 or not self.duration_s > 0:
             raise ConfigError(f"sim.hz and sim.duration_s must be > 0, got {self.hz!r}, {self.duration_s!r}")
+        if isinstance(self.rule, ConformalShare) and self.intervals is None:
+            raise ConfigError("control.share=conformal needs conformal intervals (conformal.kind)")
 
     def run(self, seed: int, keep_every: int = 0) -> tuple[dict[str, np.ndarray], list[np.ndarray]]:
         dt, v = 1.0 / self.hz, self.bicycle.speed_mps
         steps = int(round(self.duration_s * self.hz))
         self.perception.reset(seed, dt)
         self.human.reset(dt, seed)
+        if self.intervals is not None:
+            self.intervals.start()
         state = CarState()
         rows: dict[str, list[float]] = {k: [] for k in TRACE_KEYS}
         conditions: list[str] = []
@@ -106,7 +119,12 @@ class Episode:
             u_net = mean + (correction if self.net_feedback else 0.0)
             k_seen = self.road.curvature_at(state.s + v * self.human.preview_s)
             u_human = self.human.respond(k_seen + correction)
-            u, share = (float(a) for a in self.rule.blend(u_net, u_human, var))
+            # frame t's threshold comes from the labels of frames < t - delay: read before its command
+            half_width = self.intervals.half_width(var) if self.intervals is not None else math.nan
+            reading = half_width if isinstance(self.rule, ConformalShare) else var
+            u, share = (float(a) for a in self.rule.blend(u_net, u_human, reading))
+            if self.intervals is not None:
+                self.intervals.update(u_human, u_net)  # the person's command of frame t is its label
             if keep_every and step % keep_every == 0:
                 frames.append(frame)
             for key, value in zip(
@@ -121,6 +139,7 @@ class Episode:
                     mean,
                     var,
                     share,
+                    half_width,
                     u_net,
                     u_human,
                     u,

@@ -2,8 +2,9 @@
 
 `TradeoffCallback` runs when a multirun ends (it is set in conf/drive.yaml) and writes `tradeoff.json`
 and `tradeoff.png` into the sweep folder; `python -m bayesdrive.control.tradeoff <sweep dir>` redraws
-them. Jobs of one (policy, kappa, share, uncertainty) are averaged over their seeds. kappa=0 is the
-network-only and kappa=inf the human-only baseline.
+them. Jobs of one rule (policy, kappa, share, uncertainty; for `control.share=conformal`: tolerance,
+level and tracker instead of kappa) are averaged over their seeds. kappa=0 is the network-only and
+kappa=inf the human-only baseline.
 """
 
 from __future__ import annotations
@@ -30,26 +31,49 @@ AVERAGED = (
 )
 
 
+RULE_KEYS = ("share", "uncertainty", "tolerance", "level", "tracker")  # what names a shared rule
+
+
+def _rule(record: dict[str, Any]) -> tuple:
+    """The record's RULE_KEYS; the baselines read no rule, so theirs are empty and their seeds pool."""
+    if record["policy"] != "shared":
+        return ("", "", None, None, None)
+    conformal = record["share"] == "conformal"
+    tracker = (record.get("conformal") or {}).get("kind") if conformal else None
+    return (
+        record["share"],
+        record.get("uncertainty", "total"),
+        record.get("tolerance") if conformal else None,
+        record.get("level") if conformal else None,
+        tracker,
+    )
+
+
+def _order(key: tuple) -> tuple:
+    """Variance rules and baselines by kappa, as before; conformal rules after them, by falling
+    tolerance (rising share)."""
+    policy, kappa, share, part, tolerance, level, tracker = key
+    if share == "conformal":
+        return (1, 0.0, policy, part, tracker or "", level or 0.0, -(tolerance or 0.0))
+    return (0, kappa, policy, part, "", 0.0, 0.0)
+
+
 def collect(sweep_dir: str | Path) -> list[dict[str, Any]]:
-    """One row per (policy, kappa, share rule, variance read): metrics averaged over the seeds of the
-    sweep's episode jobs; the baselines ignore the rule, so their seeds pool across it."""
+    """One row per (policy, kappa, share rule, variance read; a conformal rule's tolerance, level and
+    tracker): metrics averaged over the seeds of the sweep's episode jobs; the baselines ignore the rule,
+    so their seeds pool across it."""
     groups: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
     for path in sorted(Path(sweep_dir).glob("*/metrics.json")):
         record = read_record(path)
         if record.get("task") != "episode":
             continue
-        kappa = math.inf if record["policy"] == "human" else float(record["kappa"])
-        rule = (
-            (record["share"], record.get("uncertainty", "total"))
-            if record["policy"] == "shared"
-            else ("", "")
-        )
-        groups[(record["policy"], kappa, *rule)].append(record)
+        policy = record["policy"]
+        kappa = math.inf if policy == "human" else 0.0 if policy == "network" else record["kappa"]
+        rule = _rule(record)
+        groups[(policy, None if rule[0] == "conformal" else float(kappa), *rule)].append(record)
     rows = []
-    for (policy, kappa, share, part), records in sorted(
-        groups.items(), key=lambda g: (g[0][1], g[0][0], g[0][3])
-    ):
-        row: dict[str, Any] = {"policy": policy, "kappa": kappa, "share": share, "uncertainty": part}
+    for key, records in sorted(groups.items(), key=lambda g: _order(g[0])):
+        row: dict[str, Any] = {"policy": key[0], "kappa": key[1]} | dict(zip(RULE_KEYS, key[2:], strict=True))
         row["seeds"] = len({r["seed"] for r in records})
         for key in AVERAGED:
             values = [r["episode"][key] for r in records if r["episode"].get(key) is not None]
@@ -72,8 +96,9 @@ class TradeoffCallback(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         rows = write_tradeoff(config.hydra.sweep.dir)
         for r in rows:
+            rule = f"kappa={r['kappa']:<6g}" if r["share"] != "conformal" else f"tol={r['tolerance']:<8g}"
             print(
-                f"{r['policy']:7s} kappa={r['kappa']:<6g} {r['uncertainty'] or '-':10s} "
+                f"{r['policy']:7s} {rule} {r['uncertainty'] or '-':10s} "
                 f"mean s {r['mean_share']:.3f}  "
                 f"departures/km {r['departures_per_km']:.2f}  mean |e| {r['mean_abs_offset_m']:.3f} m  "
                 f"autonomy {r['autonomy']:.3f}  ({r['seeds']} seeds)"

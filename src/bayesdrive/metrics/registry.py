@@ -53,7 +53,32 @@ _ALL = (
     Metric("fit_s", "lower", "s", "wall time of training (record section `timing`)"),
     Metric("test_frames_per_s", "higher", "frames/s", "test pass throughput at the method's sample count"),
 )
-METRICS: dict[str, Metric] = {m.name: m for m in _ALL}
+# Online conformal intervals (metrics.json `conformal`, bayesdrive.conformal.summary), per target level.
+_CONFORMAL = tuple(
+    m
+    for level in ("68", "95")
+    for m in (
+        Metric(f"window_min_{level}", "higher", "", f"worst coverage of the {level}% interval over a window"),
+        Metric(
+            f"window_p05_{level}", "higher", "", f"5th percentile of the {level}% interval's window coverage"
+        ),
+        Metric(f"half_width_{level}", "lower", "1/m", f"mean half-width of the {level}% conformal interval"),
+        Metric(f"width_vs_split_{level}", "lower", "", "mean half-width / the static split interval's"),
+        Metric(
+            f"width_vs_oracle_{level}", "lower", "", "mean half-width / a static interval fit on the split"
+        ),
+        Metric(
+            f"recovery_frames_{level}", "lower", "frames", "frames from the worst window to covering again"
+        ),
+        Metric(f"unbounded_{level}", "lower", "", f"fraction of frames whose {level}% interval is unbounded"),
+        Metric(f"split_coverage_{level}", "nominal", "", f"coverage of the static split {level}% interval"),
+        Metric(
+            f"split_window_min_{level}", "higher", "", "worst window coverage of the static split interval"
+        ),
+        Metric(f"mc_coverage_{level}", "nominal", "", f"coverage of the raw MC (Gaussian) {level}% interval"),
+    )
+)
+METRICS: dict[str, Metric] = {m.name: m for m in (*_ALL, *_CONFORMAL)}
 
 
 def metric(key: str) -> Metric:
@@ -83,10 +108,15 @@ COMPARE = _view(
     *(f"test/{m}" for m in ("rmse", "nll", "mue", "mue_median", "calibration_error", "coverage_95")),
     *(f"test/{m}" for m in ("spearman", "ause", "sharpness")),
     "scarcity/test/density_spearman",
+    *(f"conformal/test/{m}_95" for m in ("coverage", "window_min", "half_width", "width_vs_oracle")),
     "val/rmse",
     *(f"convergence/{m}" for m in CONVERGENCE),
     "runtime_s",
     "timing/fit_s",
     "timing/test_frames_per_s",
+)
+CONFORMAL = _view(  # the console rows of metrics.json `conformal` (per split), at the 95% level
+    *(f"{m}_95" for m in ("coverage", "window_min", "half_width", "width_vs_oracle", "split_coverage")),
+    "mc_coverage_95",
 )
 HEATMAP = _view("test/rmse", "test/calibration_error", "convergence/epochs_to_converge")

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import hydra
+import numpy as np
 import torch
 from omegaconf import OmegaConf
 
@@ -15,6 +16,7 @@ from bayesdrive.errors import ConfigError
 from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
+from bayesdrive.models.module import calibration_state
 from bayesdrive.models.predictor import Predictor
 from bayesdrive.records import atomic_write, read_record
 
@@ -47,12 +49,26 @@ def load_predictor(
     return module.predictor_with(mc or module.mc)
 
 
-def store_recalibration(path: str | os.PathLike, recalibration: Recalibration) -> None:
-    """Put the map fitted on the final validation into the checkpoint, for evaluate, drive and export."""
+def store_recalibration(
+    path: str | os.PathLike, recalibration: Recalibration, calibration: dict[str, Any] | None = None
+) -> None:
+    """Put the map fitted on the final validation into the checkpoint, for evaluate, drive and export, and
+    the validation predictions (`calibration_frames`) that calibrate conformal intervals anywhere."""
     state = torch.load(path, map_location="cpu", weights_only=True)
     state.setdefault("bayesdrive", {})["recalibration"] = recalibration.params()
     state["bayesdrive"]["tau_inv"] = recalibration.tau_inv
+    if calibration is not None:
+        state["bayesdrive"]["calibration"] = calibration_state(calibration)
     atomic_write(path, lambda f: torch.save(state, f))
+
+
+def calibration_frames(arrays: dict[str, Any], frames: Any) -> dict[str, Any]:
+    """A split's predictions (training's `results[split]["arrays"]`) with each frame's drive and time."""
+    index = np.asarray(arrays["index"], dtype=np.int64)
+    return {k: np.asarray(arrays[k], dtype=np.float64) for k in ("target", "mean", "var")} | {
+        "drive": np.asarray(frames.drive[index]).astype(str),
+        "time_s": np.asarray(frames.time_s[index], dtype=np.float64),
+    }
 
 
 # ---- discovery: which checkpoints a path names -------------------------------------------------

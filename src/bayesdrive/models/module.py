@@ -26,6 +26,21 @@ from bayesdrive.seeding import derived_seed
 Batch = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
 
 
+CALIBRATION_KEYS = ("target", "mean", "var", "time_s")  # per validation frame, plus its drive's name
+
+
+def calibration_state(calibration: dict[str, Any]) -> dict[str, Any]:
+    """`calibration_frames` as a checkpoint holds them (tensors and strings: `weights_only` loads them)."""
+    out: dict[str, Any] = {
+        k: torch.as_tensor(np.asarray(calibration[k], dtype=np.float64)) for k in CALIBRATION_KEYS
+    }
+    return out | {"drive": [str(d) for d in calibration["drive"]]}
+
+
+def calibration_arrays(state: dict[str, Any]) -> dict[str, np.ndarray]:
+    return {k: state[k].double().numpy() for k in CALIBRATION_KEYS} | {"drive": np.asarray(state["drive"])}
+
+
 class SteeringModule(pl.LightningModule):
     """Trains on its `method`'s loss (MC dropout: MSE of curvature); every validation and test pass is an
     MC pass of its `predictor`. The method sizes the network's head (`method.adapt`).
@@ -60,6 +75,8 @@ class SteeringModule(pl.LightningModule):
         self.channels_last = bool(channels_last)
         self.recalibration = Recalibration(tau_inv=self.mc.tau_inv)
         self.recalibrations: dict[str, Recalibration] = {}  # every kind, fitted on the final validation
+        # the final validation's predictions (checkpoints.calibration_frames): conformal intervals' pool
+        self.calibration: dict[str, np.ndarray] | None = None
         self.train_loss = MeanMetric()
         self.gatherers = nn.ModuleDict({s: PredictionGatherer(self.method.parts) for s in ("val", "test")})
         self.register_buffer("train_label_mean", torch.zeros((), dtype=torch.float64))
@@ -251,6 +268,8 @@ class SteeringModule(pl.LightningModule):
         if self._trainer is not None and self.trainer.state.fn != "fit":
             return  # evaluating a checkpoint: keep this run's history and fitted tau
         self.history = {k: list(v) for k, v in state.get("history", self.history).items()}
+        if "calibration" in state:
+            self.calibration = calibration_arrays(state["calibration"])
         if "recalibration" in state:
             self.recalibration = Recalibration.from_params(state["recalibration"])
         elif state.get("tau_inv"):

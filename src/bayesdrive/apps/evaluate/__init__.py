@@ -5,7 +5,8 @@ same samples. Samples are drawn in blocks of `mc.block` passes, each block seede
 batch, block), so the first t samples of any draw are the same whatever T_max was asked for: a draw can
 be cached (keyed by checkpoint content, data, split, seed and sampler settings) and later extended.
 
-`draws` holds the draw and its cache, `curves` the metrics over T and kappa, `outputs` the files;
+`draws` holds the draw and its cache, `curves` the metrics over T and kappa, `intervals` the per-frame
+predictions and their conformal intervals along the drive, `outputs` the files;
 checkpoint discovery is `bayesdrive.models.checkpoints.find_checkpoints`.
 """
 
@@ -24,6 +25,7 @@ from bayesdrive.apps.evaluate.draws import (
     checkpoint_data,
     other_logs_data,
 )
+from bayesdrive.apps.evaluate.intervals import frame_predictions
 from bayesdrive.apps.evaluate.outputs import write_outputs
 from bayesdrive.config import validate_evaluate
 from bayesdrive.control.humans import build_human
@@ -53,6 +55,7 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     def own_test() -> Draw:
         return cached_draw(predictor, ckpt, cfg, own, "test")
 
+    frames, conformal = frame_predictions(draw, predictor, module.calibration, cfg.conformal, ckpt)
     return {
         "checkpoint": str(ckpt.resolve()),
         "job_dir": str(job) if job else None,
@@ -66,6 +69,8 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, predictor)},
         "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, predictor),
         "ood": None if data is own else novelty(draw, own_test(), predictor),
+        "conformal": conformal,
+        "frames": frames,  # per-frame predictions: write_outputs puts them in predictions/, not the JSON
     }
 
 

@@ -141,7 +141,7 @@ def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray
 
 
 def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[str, Any], split: str) -> Draw:
-    """At least `mc.samples` passes of the checkpoint on `split` of `data`, from the cache if it has them."""
+    """The first `mc.samples` passes of the checkpoint on `split` of `data`, from the cache if it has them."""
     datamodule = build_datamodule(data)
     loader, frames = split_frames(datamodule, split)
     # a deterministic net needs one pass
@@ -169,7 +169,8 @@ def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[st
         extra = draw_blocks(predictor, loader, range(have, n_blocks), block, cfg.seed, split)
         return extra if cached is None else np.concatenate([cached[: have * block], extra], axis=0)
 
+    # the first `wanted` passes: a cache that holds more (a larger T asked before) gives the same numbers
     if not cfg.mc.cache:
-        return Draw(outputs=complete(None), **frames)
+        return Draw(outputs=complete(None)[:wanted], **frames)
     outputs = growing_array(Path(cfg.paths.cache_dir) / "mc-samples", spec, complete)
-    return Draw(outputs=outputs, **frames)
+    return Draw(outputs=outputs[:wanted], **frames)
