@@ -1,4 +1,4 @@
-"""Shared fixtures: a private frame cache, and configs composed through Hydra's compose API."""
+"""Shared fixtures: a private frame cache, configs composed through Hydra's compose API, small checkpoints."""
 
 from __future__ import annotations
 
@@ -18,6 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = ROOT / "conf"
 # A tiny world and short run: the whole pipeline in a few seconds on one core.
 TINY = ("debug=fast", "mc.precision=fp32")
+# A network a few kilobytes large, for checkpoints that are loaded but never trained.
+SMALL = ("data.image_shape=[3,53,64]", "model.net.conv_channels=[4,4,4,4,4]", "model.net.fc_widths=[16,8]")
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -47,6 +49,36 @@ def compose_config(overrides: Sequence[str], output_dir: Path, config_name: str 
 def make_config(tmp_path: Path) -> Callable[..., DictConfig]:
     def make(*overrides: str, output_dir: Path | None = None, tiny: bool = True) -> DictConfig:
         return compose_config([*(TINY if tiny else ()), *overrides], output_dir or tmp_path)
+
+    return make
+
+
+@pytest.fixture
+def checkpoint(make_config, tmp_path: Path) -> Callable[..., Path]:
+    """A checkpoint as training writes it (weights, run config, fitted tau) of a small untrained network;
+    `calibration`: the final validation frames it keeps, which calibrate conformal intervals."""
+
+    def make(*overrides: str, calibration: dict | None = None, name: str = "model.ckpt") -> Path:
+        import torch
+        from hydra.utils import instantiate
+        from omegaconf import OmegaConf
+
+        from bayesdrive.metrics.recalibration import Recalibration
+        from bayesdrive.models.module import calibration_state
+
+        cfg = make_config(*SMALL, *overrides)
+        torch.manual_seed(0)
+        module = instantiate(cfg.model)
+        module.set_label_statistics(0.0, 0.02)
+        module.recalibration = Recalibration("tau", tau_inv=1e-5)
+        module.run_config = OmegaConf.to_container(cfg, resolve=True)
+        state = {"state_dict": module.state_dict()}
+        module.on_save_checkpoint(state)
+        if calibration is not None:
+            state["bayesdrive"]["calibration"] = calibration_state(calibration)
+        path = tmp_path / name
+        torch.save(state, path)
+        return path
 
     return make
 

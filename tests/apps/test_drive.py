@@ -380,36 +380,16 @@ def test_the_tradeoff_keeps_the_conformal_rule_apart_at_equal_share(tmp_path):
 
 
 @pytest.fixture
-def small_checkpoint(make_config, tmp_path):
-    """A checkpoint as training writes it, of a small untrained network, with (or without) the final
-    validation predictions that calibrate conformal intervals."""
-    import torch
-    from hydra.utils import instantiate
-    from omegaconf import OmegaConf
-
-    from bayesdrive.metrics.recalibration import Recalibration
-    from bayesdrive.models.module import calibration_state
+def small_checkpoint(checkpoint):
+    """A small untrained network's checkpoint with (or without) the final validation predictions that
+    calibrate conformal intervals."""
 
     def make(calibrated: bool) -> Path:
-        cfg = make_config(
-            "data.image_shape=[3,53,64]", "model.net.conv_channels=[4,4,4,4,4]", "model.net.fc_widths=[16,8]"
-        )
-        torch.manual_seed(0)
-        module = instantiate(cfg.model)
-        module.set_label_statistics(0.0, 0.02)
-        module.recalibration = Recalibration("tau", tau_inv=1e-5)
-        module.run_config = OmegaConf.to_container(cfg, resolve=True)
-        state = {"state_dict": module.state_dict()}
-        module.on_save_checkpoint(state)
-        if calibrated:
-            rng = np.random.default_rng(0)
-            target = rng.normal(0, 0.02, 300)
-            frames = {"target": target, "mean": np.zeros(300), "var": np.full(300, 4e-4)}
-            frames |= {"time_s": np.tile(np.arange(100) * 0.05, 3), "drive": np.repeat(["a", "b", "c"], 100)}
-            state["bayesdrive"]["calibration"] = calibration_state(frames)
-        path = tmp_path / f"model_{calibrated}.ckpt"
-        torch.save(state, path)
-        return path
+        rng = np.random.default_rng(0)
+        target = rng.normal(0, 0.02, 300)
+        frames = {"target": target, "mean": np.zeros(300), "var": np.full(300, 4e-4)}
+        frames |= {"time_s": np.tile(np.arange(100) * 0.05, 3), "drive": np.repeat(["a", "b", "c"], 100)}
+        return checkpoint(calibration=frames if calibrated else None, name=f"model_{calibrated}.ckpt")
 
     return make
 

@@ -9,39 +9,16 @@ from pathlib import Path
 import onnxruntime as ort
 import pytest
 import torch
-from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from bayesdrive.apps.export import export, export_checkpoint, export_model
 from bayesdrive.config import ExportConfig  # (registers the schemas the composed configs need)
 from bayesdrive.errors import ConfigError
 from bayesdrive.mc.sampling import mc_samples
-from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models.checkpoints import load_predictor
 from conftest import compose_config
 
 ROOT = Path(__file__).resolve().parents[2]
-SMALL = ("data.image_shape=[3,53,64]", "model.net.conv_channels=[4,4,4,4,4]", "model.net.fc_widths=[16,8]")
-
-
-@pytest.fixture
-def checkpoint(make_config, tmp_path: Path):
-    """A checkpoint as training writes it (weights, run config, fitted tau), of a small network."""
-
-    def make(*overrides: str) -> Path:
-        cfg = make_config(*SMALL, *overrides)
-        torch.manual_seed(0)
-        module = instantiate(cfg.model)
-        module.set_label_statistics(0.0, 0.02)
-        module.recalibration = Recalibration("tau", tau_inv=1e-5)
-        module.run_config = OmegaConf.to_container(cfg, resolve=True)
-        state = {"state_dict": module.state_dict()}
-        module.on_save_checkpoint(state)
-        path = tmp_path / "model.ckpt"
-        torch.save(state, path)
-        return path
-
-    return make
 
 
 def runner(path: Path, fmt: str):
