@@ -26,10 +26,11 @@ def main() -> None:
         "job", type=Path, help="a train.py job folder (its .hydra/config.yaml, predictions/test.npz)"
     )
     parser.add_argument("--level", type=float, default=0.95)
-    parser.add_argument("--window-s", type=float, default=10.0)
+    parser.add_argument("--window-s", type=float, default=None, help="default: the job's conformal.window_s")
     parser.add_argument("--draws", type=int, default=500)
     args = parser.parse_args()
     cfg = OmegaConf.load(args.job / ".hydra" / "config.yaml")
+    window_s = cfg.conformal.window_s if args.window_s is None else args.window_s
     frames = build_datamodule(cfg.data).load_frames()
     index = np.load(args.job / "predictions" / "test.npz")["index"]
     drive, time_s = frames.drive[index], frames.time_s[index]
@@ -37,7 +38,7 @@ def main() -> None:
     drive, time_s = drive[order], time_s[order]
     rng = np.random.default_rng(0)
     rolling = [
-        window_coverage(rng.random(len(order)) < args.level, drive, time_s, args.window_s)
+        window_coverage(rng.random(len(order)) < args.level, drive, time_s, window_s)
         for _ in range(args.draws)
     ]
     for name, values in (
@@ -46,7 +47,7 @@ def main() -> None:
     ):
         lo, mid, hi = np.quantile(values, [0.05, 0.5, 0.95])
         print(
-            f"{name} {args.window_s:g} s window of a perfect {args.level:g} interval: "
+            f"{name} {window_s:g} s window of a perfect {args.level:g} interval: "
             f"median {mid:.3f} [5-95%: {lo:.3f}, {hi:.3f}]"
         )
     print(
