@@ -26,8 +26,10 @@ def main(cfg: DictConfig) -> float | None:
     write_outputs(record, Path(cfg.paths.output_dir))
     rmse = [c["t"]["metrics"]["rmse"][-1] for c in record["checkpoints"]]
     ood = [c["ood"] for c in record["checkpoints"] if c["ood"] and c["ood"]["auroc_var"] is not None]
-    auroc = [o["auroc_var"] for o in ood]
-    novelty = f"; variance AUROC against own test {', '.join(f'{a:.3f}' for a in auroc)}" if auroc else ""
+    scores = [k.removeprefix("auroc_") for k in (ood[0] if ood else {}) if k.startswith("auroc_")]
+    novelty = "".join(
+        f"; {score} OOD AUROC " + ", ".join(f"{o['auroc_' + score]:.3f}" for o in ood) for score in scores
+    )
     print(
         f"evaluated {len(rmse)} checkpoint(s) on {cfg.split} with T = {cfg.mc.samples}: "
         f"rmse {', '.join(f'{r:.4g}' for r in rmse)}{novelty}; wrote {cfg.paths.output_dir}/evaluation.json"

@@ -10,6 +10,7 @@ defaults:
   - vehicle: generic   # of the other logs' labels; a data config may override it (udacity_ch2 -> mkz)
   - data: null         # null: the checkpoint's own data and split
   - conformal: none    # intervals along the split, calibrated on the checkpoint's validation frames
+  - novelty: default   # fitted on the checkpoint's training frames where the checkpoint holds no scorer
   - _self_
 
 task_name: evaluate

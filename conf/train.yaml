@@ -5,6 +5,7 @@ defaults:
   - dropout: spatial
   - method: mc_dropout   # the uncertainty method: mc_dropout, gaussian_head, evidential, mixture, ensemble
   - conformal: none      # intervals of the test pass along the drive: none, split, aci, dtaci, pid
+  - novelty: default     # distance-aware novelty scores fitted after training: default, none
   - model: steering
   - vehicle: generic   # before data: a data config may override it (udacity_ch2 -> mkz)
   - trainer: cpu       # before the data's recipe, which sets the training length (data/recipe)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -13,6 +14,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, open_dict
 
 import bayesdrive.config  # noqa: F401  (registers the structured-config schemas)
+from bayesdrive.control.tradeoff import AVERAGED
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = ROOT / "conf"
@@ -81,6 +83,14 @@ def checkpoint(make_config, tmp_path: Path) -> Callable[..., Path]:
         return path
 
     return make
+
+
+def write_episode_record(folder: Path, job: int, policy: str, rule: dict, seed: int, share: float) -> None:
+    """A sweep job's episode record with every averaged metric 0 but the mean share: trade-off input."""
+    metrics = dict.fromkeys(AVERAGED, 0.0) | {"mean_share": share, "time_to_first_departure_s": None}
+    record = {"task": "episode", "policy": policy, "uncertainty": "total", "seed": seed} | rule
+    (folder / str(job)).mkdir()
+    (folder / str(job) / "metrics.json").write_text(json.dumps(record | {"episode": metrics}))
 
 
 from services import postgres_url, slurm_cluster  # noqa: E402, F401  (service fixtures: tests/services.py)

@@ -21,5 +21,9 @@ net:
   dropout_kind: ${dropout.kind}
   keep_prob_conv: ${dropout.keep_prob.conv}
   keep_prob_fc: ${dropout.keep_prob.fc}
+  # Distance-preserving features for the novelty scores (docs/NOVELTY.md); a DDU-style run is
+  # model.net.spectral_norm=3 model.net.residual=true. Off: the paper's network.
+  spectral_norm: null   # c > 0: every hidden layer's weight rescaled to spectral norm c
+  residual: false       # a projection shortcut around every hidden layer
 
 scheduler: null

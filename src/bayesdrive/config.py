@@ -27,6 +27,7 @@ from bayesdrive.errors import ConfigError, check, unwrapped_input_errors
 from bayesdrive.mc.dropout import KINDS
 from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.metrics.recalibration import KINDS as RECALIBRATIONS
+from bayesdrive.novelty.scorer import NoveltyConfig
 
 
 @dataclass
@@ -84,6 +85,7 @@ class TrainConfig:
     mc: MCConfig = field(default_factory=MCConfig)
     method: Any = None  # the uncertainty method (conf/method, bayesdrive.methods); checks its own values
     conformal: ConformalConfig = field(default_factory=ConformalConfig)  # the test pass's intervals
+    novelty: NoveltyConfig = field(default_factory=NoveltyConfig)  # fitted after training
     model: Any = None
     data: Any = None
     vehicle: Any = None  # steering geometry of the logs' car (conf/vehicle)
@@ -134,6 +136,9 @@ class ControlConfig:
     # share=conformal: s = 1 where the conformal half-width at `level` (one of conformal.levels) > tolerance
     tolerance: float = 0.01  # 1/m
     level: float = 0.95
+    # share=novelty: s = 1 where the frame's novelty p-value of `score` (novelty.scores) is <= delta
+    delta: float = 0.05
+    score: str = "gmm"
 
 
 @dataclass
@@ -202,6 +207,7 @@ class EvaluateConfig:
     seed: int = 0
     mc: EvaluateMCConfig = field(default_factory=EvaluateMCConfig)
     conformal: ConformalConfig = field(default_factory=ConformalConfig)
+    novelty: NoveltyConfig = field(default_factory=NoveltyConfig)  # fitted here where a checkpoint has none
     kappa: list[float] = MISSING
     human: Any = None
     vehicle: Any = None
@@ -318,7 +324,7 @@ def check_method(cfg: DictConfig) -> None:
 
 def validate(cfg: DictConfig) -> None:
     """Range checks of `train.py`'s schema'd sections (type checks already happened on merge)."""
-    check_sections(cfg, ("dropout", "mc", "conformal"))
+    check_sections(cfg, ("dropout", "mc", "conformal", "novelty"))
     check_method(cfg)
     _check_common(cfg)
     check(
@@ -346,6 +352,10 @@ def validate_drive(cfg: DictConfig) -> None:
     check(0 <= inter.threshold <= 1, "control.intervention.threshold", "in [0, 1]", inter.threshold)
     check(inter.steps >= 0, "control.intervention.steps", ">= 0", inter.steps)
     _check_conformal_share(cfg)
+    if cfg.control.share == "novelty":
+        check(cfg.ckpt is not None, "control.share", "a network's rule (ckpt=...): novelty", "novelty")
+        scores = ("mahalanobis", "gmm", "knn")
+        check(cfg.control.score in scores, "control.score", f"one of {', '.join(scores)}", cfg.control.score)
     every = cfg.output.animation_every
     check(every >= 1, "output.animation_every", ">= 1", every)
 
@@ -381,7 +391,7 @@ def validate_evaluate(cfg: DictConfig) -> None:
             "split=all needs data=<source> data.root=<logs> (the checkpoint's own logs hold its training)"
         )
     check(cfg.preprocess in ("checkpoint", "data"), "preprocess", "checkpoint or data", cfg.preprocess)
-    check_sections(cfg, ("mc", "conformal"))
+    check_sections(cfg, ("mc", "conformal", "novelty"))
     check(cfg.mc.block >= 1, "mc.block", ">= 1", cfg.mc.block)
     check(all(t >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
     check(all(k >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))

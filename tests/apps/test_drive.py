@@ -13,7 +13,7 @@ from PIL import Image
 from bayesdrive.apps.drive import drive
 from bayesdrive.control.tradeoff import AVERAGED, write_tradeoff
 from bayesdrive.errors import ConfigError
-from conftest import ROOT, compose_config  # tests/conftest.py
+from conftest import ROOT, compose_config, write_episode_record  # tests/conftest.py
 
 SHORT = ("sim.duration_s=3", "sim.image_size=[33,100]", "output.animation_every=5")
 TINY_LOG = (
@@ -341,12 +341,6 @@ def test_replay_rows_per_tolerance_sit_beside_the_kappa_rows(tmp_path):
 
 
 def test_the_tradeoff_keeps_the_conformal_rule_apart_at_equal_share(tmp_path):
-    def episode(job: int, policy: str, rule: dict, seed: int, share: float) -> None:
-        metrics = dict.fromkeys(AVERAGED, 0.0) | {"mean_share": share, "time_to_first_departure_s": None}
-        record = {"task": "episode", "policy": policy, "uncertainty": "total", "seed": seed} | rule
-        (tmp_path / str(job)).mkdir()
-        (tmp_path / str(job) / "metrics.json").write_text(json.dumps(record | {"episode": metrics}))
-
     variance = {"share": "variance", "tolerance": None, "level": None}
 
     def tolerance(t: float) -> dict:
@@ -362,7 +356,7 @@ def test_the_tradeoff_keeps_the_conformal_rule_apart_at_equal_share(tmp_path):
         ("network", tolerance(math.inf), 0, 0.0),
     ]
     for job, (policy, rule, seed, share) in enumerate(jobs):
-        episode(job, policy, rule, seed, share)
+        write_episode_record(tmp_path, job, policy, rule, seed, share)
     rows = write_tradeoff(tmp_path)
     assert [(r["policy"], r["share"], r["kappa"], r["tolerance"]) for r in rows] == [
         ("network", "", 0.0, None),

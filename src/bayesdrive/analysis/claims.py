@@ -110,6 +110,13 @@ PAPER_CLAIMS = (
         "higher",
         reference=0.5,
     ),
+    Claim(
+        "a distance-aware novelty score flags the frames of held-out conditions where the variance does "
+        "not: the Gaussian-mixture density of the network's features (OOD AUROC > 0.5; docs/NOVELTY.md)",
+        "ood/auroc_gmm",
+        "higher",
+        reference=0.5,
+    ),
 )
 
 

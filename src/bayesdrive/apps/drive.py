@@ -22,7 +22,15 @@ from omegaconf import DictConfig, OmegaConf
 from bayesdrive.apps.replay import replay_job
 from bayesdrive.config import validate_drive
 from bayesdrive.conformal.online import ConformalConfig
-from bayesdrive.control.blend import CONFORMAL, SHARE_RULES, ConformalShare, ShareRule, variance_unit
+from bayesdrive.control.blend import (
+    CONFORMAL,
+    NOVELTY,
+    SHARE_RULES,
+    ConformalShare,
+    NoveltyShare,
+    ShareRule,
+    variance_unit,
+)
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman, build_human
 from bayesdrive.control.intervals import FrameIntervals, covered
 from bayesdrive.control.metrics import by_condition, episode_metrics
@@ -67,11 +75,13 @@ def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
     return perception, (int(shape[1]), int(shape[2]))
 
 
-def build_rule(cfg: DictConfig, perception: Perception) -> ShareRule | ConformalShare:
+def build_rule(cfg: DictConfig, perception: Perception) -> ShareRule | ConformalShare | NoveltyShare:
     c = cfg.control
     check(c.share in SHARE_RULES, "control.share", f"one of {', '.join(SHARE_RULES)}", c.share)
     if c.share == CONFORMAL:
         return ConformalShare(tolerance=float(c.tolerance), level=float(c.level))
+    if c.share == NOVELTY:
+        return NoveltyShare(delta=float(c.delta), score=str(c.score))
     unit = variance_unit(c.var_unit, perception.label_scale)
     return ShareRule(kappa=float(c.kappa), mode=str(c.share), var_unit=unit)
 
@@ -107,7 +117,7 @@ def episode_job(
     cfg: DictConfig,
     perception: Perception,
     size: tuple[int, int],
-    rule: ShareRule | ConformalShare,
+    rule: ShareRule | ConformalShare | NoveltyShare,
     human: SimulatedHuman,
     started: float,
     intervals: FrameIntervals | None = None,
@@ -171,18 +181,15 @@ def episode_job(
     return record
 
 
-def rule_fields(rule: ShareRule | ConformalShare) -> dict[str, Any]:
-    """What names the share rule in a record: kappa and var_unit, or the conformal tolerance and level
-    (the others null), so the trade-off groups the two rules apart."""
+def rule_fields(rule: ShareRule | ConformalShare | NoveltyShare) -> dict[str, Any]:
+    """What names the share rule in a record: kappa and var_unit, the conformal tolerance and level, or
+    the novelty delta and score (the others null), so the trade-off groups the rules apart."""
+    out = {"kappa": None, "share": rule.mode, "var_unit": None, "tolerance": None, "level": None}
     if isinstance(rule, ConformalShare):
-        return {"kappa": None, "share": rule.mode, "var_unit": None} | {
-            "tolerance": rule.tolerance,
-            "level": rule.level,
-        }
-    return {"kappa": rule.kappa, "share": rule.mode, "var_unit": rule.var_unit} | {
-        "tolerance": None,
-        "level": None,
-    }
+        return out | {"tolerance": rule.tolerance, "level": rule.level}
+    if isinstance(rule, NoveltyShare):
+        return out | {"delta": rule.delta, "score": rule.score}
+    return out | {"kappa": rule.kappa, "var_unit": rule.var_unit}
 
 
 def episode_intervals(intervals: FrameIntervals, trace: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -194,6 +201,8 @@ def episode_intervals(intervals: FrameIntervals, trace: dict[str, np.ndarray]) -
 def rule_name(record: dict[str, Any]) -> str:
     if record["share"] == CONFORMAL:
         return f"conformal tolerance={record['tolerance']:g} level={record['level']:g}"
+    if record["share"] == NOVELTY:
+        return f"novelty {record['score']} delta={record['delta']:g}"
     return f"kappa={record['kappa']:g}" if record["kappa"] is not None else "kappa=inf"
 
 

@@ -12,6 +12,7 @@ its passes' distributions) and `recalibration.scaled_variance`.
 from __future__ import annotations
 
 import copy
+import logging
 import os
 from pathlib import Path
 
@@ -30,6 +31,8 @@ from bayesdrive.models.predictor import Predictor
 from bayesdrive.records import atomic_path
 
 SUFFIX = {"onnx": ".onnx", "torchscript": ".pt"}
+
+log = logging.getLogger(__name__)
 
 
 class MCPredictor(nn.Module):
@@ -116,9 +119,15 @@ def export_checkpoint(cfg: DictConfig) -> Path:
     if not Path(cfg.ckpt).is_file():
         raise ConfigError(f"ckpt {cfg.ckpt} is not a file")
     try:
-        model = export_model(load_predictor(cfg.ckpt), cfg.samples)
+        predictor = load_predictor(cfg.ckpt)
+        model = export_model(predictor, cfg.samples)
     except (ValueError, KeyError, RuntimeError, InstantiationException) as err:  # a config it cannot rebuild
         reason = " ".join(str(input_error(err) or err).split())
         raise ConfigError(f"ckpt {cfg.ckpt}: {reason}") from err
+    if predictor.novelty is not None:
+        log.warning(
+            "export: the graph holds the MC mean and variance only; the checkpoint's novelty scorer is "
+            "not exported (evaluate.py and drive.py read it from the checkpoint)"
+        )
     out = Path(cfg.output or Path(cfg.paths.output_dir) / f"steering_mc{SUFFIX[cfg.format]}")
     return export(model, out, cfg.format, opset=int(cfg.opset))

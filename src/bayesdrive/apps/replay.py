@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig
 
-from bayesdrive.control.blend import ConformalShare, ShareRule, variance_unit
+from bayesdrive.control.blend import ConformalShare, NoveltyShare, ShareRule, variance_unit
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.intervals import FrameIntervals
 from bayesdrive.control.perception import Perception
@@ -41,7 +41,7 @@ def replay_job(
     cfg: DictConfig,
     perception: Perception,
     size: tuple[int, int],
-    rule: ShareRule | ConformalShare,
+    rule: ShareRule | ConformalShare | NoveltyShare,
     human: SimulatedHuman,
     started: float,
     intervals: FrameIntervals | None = None,
@@ -49,6 +49,11 @@ def replay_job(
     """Every kappa of `replay.kappas` on the recorded drives of `data`, with `rule`'s share mode and unit
     (the paper's variance rule where `rule` is the conformal one), and with `intervals` every tolerance of
     `replay.tolerances`."""
+    if isinstance(rule, NoveltyShare):
+        raise ConfigError(
+            "control.share=novelty drives the closed loop (task=episode); on recorded frames, evaluate.py "
+            "reports each novelty score's hand-over rate (`novelty.alarms`)"
+        )
     out = Path(cfg.paths.output_dir)
     conformal = isinstance(rule, ConformalShare)
     unit = variance_unit(cfg.control.var_unit, perception.label_scale) if conformal else rule.var_unit

@@ -30,8 +30,11 @@ from bayesdrive.figures import conformal_figure
 from bayesdrive.mc.sampling import resolve_precision
 from bayesdrive.methods import MCDropout, Method
 from bayesdrive.metrics import convergence_summary
+from bayesdrive.metrics.conditions import alarm_summary
 from bayesdrive.models import SteeringModule
-from bayesdrive.models.checkpoints import calibration_frames, store_recalibration
+from bayesdrive.models.checkpoints import calibration_frames, store_novelty, store_recalibration
+from bayesdrive.novelty import NoveltyConfig, check_layers, fit_novelty, loader_features
+from bayesdrive.novelty.scorer import variance_columns
 from bayesdrive.records import atomic_write, atomic_write_json, job_record
 from bayesdrive.tracking import finish_runs
 
@@ -141,6 +144,9 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
     model: SteeringModule = hydra.utils.instantiate(cfg.model)
     model.set_label_statistics(*datamodule.train_label_stats())  # loads the frames
     _check_conformal_window(cfg, datamodule)
+    novelty_settings: NoveltyConfig = OmegaConf.to_object(cfg.novelty)  # type: ignore[assignment]
+    if novelty_settings.enabled:
+        check_layers(model.net, novelty_settings.layers)
     model.run_config = OmegaConf.to_container(cfg, resolve=True)  # type: ignore[assignment]
     loggers = _instantiate_all(cfg.get("logger"))
     callbacks = _instantiate_all(cfg.get("callbacks")) + _trial_callbacks(cfg)
@@ -173,6 +179,7 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
     if ckpt and trainer.is_global_zero and model.recalibrations:
         store_recalibration(ckpt, model.recalibration, calibration)
     conformal = _conformal_sections(cfg, results, frames, calibration, output_dir, trainer)
+    novelty = _novelty_section(cfg, novelty_settings, model, datamodule, ckpt, trainer)
     reference = (results.get("val") or {}).get("baselines", {}).get("rmse_zero")
     record = job_record(
         cfg,
@@ -187,6 +194,7 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
         curves={split: r["curves"] for split, r in results.items()},
         recalibration=_recalibration_section(model),
         **({"conformal": conformal} if conformal else {}),
+        **({"novelty": novelty} if novelty else {}),
         timing=_timing_section(timing, model.results),
         runtime_s=round(time.time() - started, 2),
         checkpoint=ckpt,
@@ -260,6 +268,54 @@ def _conformal_sections(
         lg.log_metrics(flat)
         lg.save()
     return sections
+
+
+def _novelty_section(
+    cfg: DictConfig,
+    settings: NoveltyConfig,
+    model: SteeringModule,
+    datamodule: Any,
+    ckpt: str | None,
+    trainer: pl.Trainer,
+) -> dict[str, Any]:
+    """Fit the novelty scorer on the training frames' features (the tested weights), store it with the
+    checkpoint, add each frame's scores and p-values to its split's predictions, and say per split how
+    often handing over at p <= delta raises a false alarm on familiar frames and catches a bad one."""
+    results = model.results
+    if not settings.enabled or "val" not in results:
+        return {}
+    features = {
+        split: loader_features(model.net, datamodule.eval_dataloader(split), settings.layers)
+        for split in ("train", *results)
+    }
+    scorer, fit = fit_novelty(settings, features["train"][0], features["val"][0], int(cfg.seed))
+    model.novelty = scorer
+    if ckpt and trainer.is_global_zero:
+        store_novelty(ckpt, scorer)
+    log.info(
+        "novelty: %s on %s fitted on %d training frames in %.1f s (%.2f MB)",
+        ", ".join(settings.scores), ", ".join(settings.layers), fit["train_frames"], fit["fit_s"],
+        fit["bytes"] / 1e6,
+    )  # fmt: skip
+    val = results["val"]["arrays"]
+    bad_error = float(np.quantile(np.abs(val["target"] - val["mean"]), 0.95))
+    heldout = getattr(datamodule, "heldout", None)
+    section: dict[str, Any] = {"fit": fit, "layers": list(settings.layers), "bad_error": bad_error}
+    for split, result in results.items():
+        arrays = result["arrays"]
+        feats, index = features[split]
+        rows = rows_of(index, arrays["index"])
+        arrays |= scorer.columns({k: v[rows] for k, v in feats.items()})
+        arrays |= variance_columns(val["var"], arrays["var"])
+        familiar = np.ones(len(rows), bool) if heldout is None else ~heldout[arrays["index"]]
+        section[split] = alarm_summary(arrays, familiar, bad_error, settings.delta)
+    return section
+
+
+def rows_of(index: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    """Positions in `index` of each frame index in `wanted` (the gathered predictions' order)."""
+    order = np.argsort(index, kind="stable")
+    return order[np.searchsorted(index[order], np.asarray(wanted, dtype=np.int64))]
 
 
 def _recalibration_section(model: SteeringModule) -> dict[str, Any]:

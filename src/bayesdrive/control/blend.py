@@ -7,7 +7,10 @@ baseline (s = 1 everywhere), kappa = 0 the network-only one (s = 0).
 
 `ConformalShare` (`control.share=conformal`) reads no variance: it hands over (s = 1) wherever the online
 conformal interval of the network's command is wider than a tolerance in 1/m, a width that, unlike
-kappa * Var, says how far off the command may be at a stated coverage.
+kappa * Var, says how far off the command may be at a stated coverage. `NoveltyShare`
+(`control.share=novelty`) reads neither: it hands over wherever the frame's novelty p-value (its feature
+score ranked among the validation frames', bayesdrive.novelty) is at most delta, so on familiar frames it
+hands over at rate at most delta, and wherever the road looks like nothing the network trained on.
 """
 
 from __future__ import annotations
@@ -22,7 +25,9 @@ from bayesdrive.errors import check
 
 SHARE_MODES = ("variance", "sigma", "smooth")
 CONFORMAL = "conformal"
-SHARE_RULES = (*SHARE_MODES, CONFORMAL)  # every value of control.share
+NOVELTY = "novelty"
+SHARE_RULES = (*SHARE_MODES, CONFORMAL, NOVELTY)  # every value of control.share
+THRESHOLD_RULES = (CONFORMAL, NOVELTY)  # rules named by a threshold, not by kappa
 
 
 def human_share(var: ArrayLike, kappa: float, mode: str = "variance") -> np.ndarray:
@@ -111,4 +116,32 @@ class ConformalShare:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(u, s) from the frame's half-width; u is the network's or the human's command, never a mix."""
         s = self.share(half_width)
+        return (1.0 - s) * np.asarray(u_net, dtype=np.float64) + s * np.asarray(u_human, dtype=np.float64), s
+
+
+@dataclass(frozen=True)
+class NoveltyShare:
+    """s = 1 where the frame's novelty p-value of `score` is <= `delta`, else 0 (delta = 0: never)."""
+
+    delta: float
+    score: str
+    mode: str = NOVELTY
+
+    def __post_init__(self) -> None:
+        check(0 <= self.delta < 1, "control.delta", "in [0, 1)", self.delta)
+
+    @property
+    def policy(self) -> str:
+        return "network" if self.delta == 0 else "shared"
+
+    @property
+    def kappa(self) -> None:
+        return None
+
+    def share(self, p: ArrayLike) -> np.ndarray:
+        return (np.asarray(p, dtype=np.float64) <= self.delta).astype(np.float64)
+
+    def blend(self, u_net: ArrayLike, u_human: ArrayLike, p: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """(u, s) from the frame's novelty p-value; u is the network's or the human's command."""
+        s = self.share(p)
         return (1.0 - s) * np.asarray(u_net, dtype=np.float64) + s * np.asarray(u_human, dtype=np.float64), s

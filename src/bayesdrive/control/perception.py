@@ -38,6 +38,8 @@ class Perception(Protocol):
         self, frames: np.ndarray, truth: np.ndarray, conditions: list[str]
     ) -> tuple[np.ndarray, np.ndarray]: ...
 
+    def novelty(self, frames: np.ndarray, score: str) -> np.ndarray: ...
+
 
 def to_tensor(frames: np.ndarray, color: str = "rgb") -> torch.Tensor:
     """uint8 RGB (B, H, W, 3) frames as the network's input: its colour space, CHW in [-1, 1], as
@@ -92,6 +94,9 @@ class OraclePerception:
             z[i] = self._z
         return np.asarray(truth, dtype=np.float64) + np.sqrt(var) * z, var
 
+    def novelty(self, frames: np.ndarray, score: str) -> np.ndarray:
+        raise ConfigError("control.share=novelty needs a network (ckpt=...): the oracle has no features")
+
 
 class NetworkPerception:
     """The predictive of a trained network: T = `samples` passes per frame, variance as recalibrated, or
@@ -135,6 +140,18 @@ class NetworkPerception:
             for start in range(0, len(frames), self.batch)
         ]
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+    def novelty(self, frames: np.ndarray, score: str) -> np.ndarray:
+        """The novelty p-value of `score` per frame (one deterministic pass of the network)."""
+        columns = self.predictor.novelty_columns(to_tensor(frames, self.color))
+        key = f"novelty_p_{score}"
+        if key not in columns:
+            have = ", ".join(k.removeprefix("novelty_p_") for k in columns if k.startswith("novelty_p_"))
+            raise ConfigError(
+                f"control.score={score}: the checkpoint's novelty scorer has {have or 'no scores'} "
+                "(train.py fits one with novelty=default)"
+            )
+        return columns[key]
 
     def _predict(self, x: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
         if self.part is None:

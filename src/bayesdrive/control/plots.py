@@ -121,7 +121,7 @@ def tradeoff_plot(
     curves = _rule_curves([r for r in rows if r["policy"] == "shared"])
     for ax, y in zip(axes[0], ys, strict=True):
         for (label, knob), line in curves.items():
-            style = "o-" if knob == "kappa" else "D--"
+            style = {"kappa": "o-", "tolerance": "D--"}.get(knob, "s:")
             ax.plot([r[x] for r in line], [r[y] for r in line], style, label=label)
             for r in line:
                 ax.annotate(
@@ -149,7 +149,9 @@ def tradeoff_plot(
 def _rule_curves(shared: list[dict]) -> dict[tuple[str, str], list[dict]]:
     """(legend label, the knob that moves along it) -> its rows in order: one curve per variance read of
     the kappa rules, one per (tracker, level, variance read) of the conformal rule."""
-    kappa = sorted((r for r in shared if r.get("share") != "conformal"), key=lambda r: r["kappa"])
+    kappa = sorted(
+        (r for r in shared if r.get("share") not in ("conformal", "novelty")), key=lambda r: r["kappa"]
+    )
     conformal = sorted(
         (r for r in shared if r.get("share") == "conformal"), key=lambda r: -float(r["tolerance"])
     )
@@ -164,6 +166,8 @@ def _rule_curves(shared: list[dict]) -> dict[tuple[str, str], list[dict]]:
         if r.get("uncertainty", "total") != "total":
             label += f", {r['uncertainty']} variance"
         curves.setdefault((label, "tolerance"), []).append(r)
+    for r in sorted((r for r in shared if r.get("share") == "novelty"), key=lambda r: float(r["delta"])):
+        curves.setdefault((f"novelty {r['score']} p <= delta", "delta"), []).append(r)
     return curves
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bayesdrive.control.blend import ConformalShare, ShareRule
+from bayesdrive.control.blend import ConformalShare, NoveltyShare, ShareRule
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman
 from bayesdrive.control.intervals import FrameIntervals
 from bayesdrive.control.perception import Perception
@@ -39,6 +39,7 @@ TRACE_KEYS = (
     "var",
     "share",
     "half_width",  # of the network's command's conformal interval, 1/m (NaN without intervals)
+    "novelty_p",  # the frame's novelty p-value (control.share=novelty; NaN otherwise)
     "u_net",
     "u_human",
     "u",
@@ -79,7 +80,7 @@ class Episode:
     camera: CarCamera
     perception: Perception
     human: SimulatedHuman
-    rule: ShareRule | ConformalShare
+    rule: ShareRule | ConformalShare | NoveltyShare
     feedback: LaneFeedback = field(default_factory=LaneFeedback)
     net_feedback: bool = True
     hz: float = 20.0
@@ -121,7 +122,9 @@ class Episode:
             u_human = self.human.respond(k_seen + correction)
             # frame t's threshold comes from the labels of frames < t - delay: read before its command
             half_width = self.intervals.half_width(var) if self.intervals is not None else math.nan
-            reading = half_width if isinstance(self.rule, ConformalShare) else var
+            novel = isinstance(self.rule, NoveltyShare)
+            novelty_p = float(self.perception.novelty(frame[None], self.rule.score)[0]) if novel else math.nan
+            reading = half_width if isinstance(self.rule, ConformalShare) else novelty_p if novel else var
             u, share = (float(a) for a in self.rule.blend(u_net, u_human, reading))
             if self.intervals is not None:
                 self.intervals.update(u_human, u_net)  # the person's command of frame t is its label
@@ -140,6 +143,7 @@ class Episode:
                     var,
                     share,
                     half_width,
+                    novelty_p,
                     u_net,
                     u_human,
                     u,

@@ -3,7 +3,8 @@
 `TradeoffCallback` runs when a multirun ends (it is set in conf/drive.yaml) and writes `tradeoff.json`
 and `tradeoff.png` into the sweep folder; `python -m bayesdrive.control.tradeoff <sweep dir>` redraws
 them. Jobs of one rule (policy, kappa, share, uncertainty; for `control.share=conformal`: tolerance,
-level and tracker instead of kappa) are averaged over their seeds. kappa=0 is the network-only and
+level and tracker instead of kappa; for `control.share=novelty`: delta and score) are averaged over their
+seeds. kappa=0 is the network-only and
 kappa=inf the human-only baseline.
 """
 
@@ -31,14 +32,14 @@ AVERAGED = (
 )
 
 
-RULE_KEYS = ("share", "uncertainty", "tolerance", "level", "tracker")  # what names a shared rule
+RULE_KEYS = ("share", "uncertainty", "tolerance", "level", "tracker", "delta", "score")  # names a shared rule
 
 
 def _rule(record: dict[str, Any]) -> tuple:
     """The record's RULE_KEYS; the baselines read no rule, so theirs are empty and their seeds pool."""
     if record["policy"] != "shared":
-        return ("", "", None, None, None)
-    conformal = record["share"] == "conformal"
+        return ("", "", None, None, None, None, None)
+    conformal, novelty = record["share"] == "conformal", record["share"] == "novelty"
     tracker = (record.get("conformal") or {}).get("kind") if conformal else None
     return (
         record["share"],
@@ -46,15 +47,19 @@ def _rule(record: dict[str, Any]) -> tuple:
         record.get("tolerance") if conformal else None,
         record.get("level") if conformal else None,
         tracker,
+        record.get("delta") if novelty else None,
+        record.get("score") if novelty else None,
     )
 
 
 def _order(key: tuple) -> tuple:
     """Variance rules and baselines by kappa, as before; conformal rules after them, by falling
-    tolerance (rising share)."""
-    policy, kappa, share, part, tolerance, level, tracker = key
+    tolerance (rising share); novelty rules last, by rising delta (rising share)."""
+    policy, kappa, share, part, tolerance, level, tracker, delta, score = key
     if share == "conformal":
         return (1, 0.0, policy, part, tracker or "", level or 0.0, -(tolerance or 0.0))
+    if share == "novelty":
+        return (2, 0.0, policy, part, score or "", 0.0, delta or 0.0)
     return (0, kappa, policy, part, "", 0.0, 0.0)
 
 
@@ -70,7 +75,8 @@ def collect(sweep_dir: str | Path) -> list[dict[str, Any]]:
         policy = record["policy"]
         kappa = math.inf if policy == "human" else 0.0 if policy == "network" else record["kappa"]
         rule = _rule(record)
-        groups[(policy, None if rule[0] == "conformal" else float(kappa), *rule)].append(record)
+        threshold = rule[0] in ("conformal", "novelty")
+        groups[(policy, None if threshold else float(kappa), *rule)].append(record)
     rows = []
     for key, records in sorted(groups.items(), key=lambda g: _order(g[0])):
         row: dict[str, Any] = {"policy": key[0], "kappa": key[1]} | dict(zip(RULE_KEYS, key[2:], strict=True))
@@ -96,7 +102,13 @@ class TradeoffCallback(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         rows = write_tradeoff(config.hydra.sweep.dir)
         for r in rows:
-            rule = f"kappa={r['kappa']:<6g}" if r["share"] != "conformal" else f"tol={r['tolerance']:<8g}"
+            rule = (
+                f"tol={r['tolerance']:<8g}"
+                if r["share"] == "conformal"
+                else f"delta={r['delta']:<6g}"
+                if r["share"] == "novelty"
+                else f"kappa={r['kappa']:<6g}"
+            )
             print(
                 f"{r['policy']:7s} {rule} {r['uncertainty'] or '-':10s} "
                 f"mean s {r['mean_share']:.3f}  "

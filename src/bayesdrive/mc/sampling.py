@@ -108,7 +108,8 @@ def noise_of(module: nn.Module) -> StochasticDropout | None:
 def declared_layers(net: nn.Module) -> list[Layer] | None:
     """The blocks a network declares (`mc_layers()`: convs, then linears), or None where it declares none."""
     declare = getattr(net, "mc_layers", None)
-    return None if declare is None else list(declare())
+    layers = None if declare is None else declare()
+    return None if layers is None else list(layers)
 
 
 def _convs(layers: list[Layer]) -> list[Layer]:
@@ -180,10 +181,12 @@ def prepared_weights(net: nn.Module, layers: list[Layer], dtype: torch.dtype) ->
     times faster on CPU than F.linear's transposed view in bf16.
     """
     params = [(layer.op.weight, layer.op.bias) for layer in layers]
+    # stamped by the stored tensors: a parametrised weight (spectral norm) is a fresh tensor per access
+    stored = [t for layer in layers for t in (*layer.op.parameters(), *layer.op.buffers())]
     return _cached(
         net,
         dtype,
-        [t for pair in params for t in pair if t is not None],
+        stored,
         lambda: [
             (_layout(layer.op, w.detach().to(dtype)), None if b is None else b.detach().to(dtype))
             for layer, (w, b) in zip(layers, params, strict=True)

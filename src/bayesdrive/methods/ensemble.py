@@ -16,7 +16,7 @@ import copy
 import torch
 from torch import nn
 
-from bayesdrive.errors import check
+from bayesdrive.errors import ConfigError, check
 from bayesdrive.mc.dropout import stochastic_layers
 from bayesdrive.methods.base import Method, Predictive
 from bayesdrive.methods.mc_dropout import MCDropout
@@ -102,6 +102,11 @@ class Ensemble(Method):
         self.outputs, self.parts = self.head.outputs, self.head.parts
 
     def adapt(self, net: nn.Module) -> nn.Module:
+        if getattr(net, "residual", False) or getattr(net, "spectral_norm", None) is not None:
+            raise ConfigError(
+                "method=ensemble batches plain conv and linear layers: it does not take "
+                "model.net.residual=true or model.net.spectral_norm"
+            )
         return EnsembleNet(self.head.adapt(net), self.members)
 
     def loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:

@@ -39,8 +39,21 @@ def auroc(score: np.ndarray, positive: np.ndarray) -> float | None:
     return float((ranks[positive].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 
 
+NOVELTY_PREFIX = "novelty_"  # a per-frame score column `novelty_<name>` (its p-value: `novelty_p_<name>`)
+
+
+def novelty_scores(arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Name -> per-frame score of every novelty column a split's arrays hold (p-values excluded)."""
+    return {
+        k.removeprefix(NOVELTY_PREFIX): np.asarray(v, dtype=np.float64)
+        for k, v in arrays.items()
+        if k.startswith(NOVELTY_PREFIX) and not k.startswith(NOVELTY_PREFIX + "p_")
+    }
+
+
 def ood_summary(arrays: Mapping[str, np.ndarray], heldout: np.ndarray) -> dict[str, float | int | None]:
-    """Does the variance rise on frames of held-out conditions? AUROC of var, and mean var of each group."""
+    """Do the variance and the novelty scores rise on frames of held-out conditions? AUROC of each, and
+    the mean var of each group."""
     index = np.asarray(arrays["index"], dtype=np.int64)
     out_mask = np.asarray(heldout, dtype=bool)[index]
     var = np.asarray(arrays["var"], dtype=np.float64)
@@ -51,6 +64,7 @@ def ood_summary(arrays: Mapping[str, np.ndarray], heldout: np.ndarray) -> dict[s
 
     return {
         "auroc_var": auroc(var, out_mask),
+        **{f"auroc_{name}": auroc(score, out_mask) for name, score in novelty_scores(arrays).items()},
         "n_in": int((~out_mask).sum()),
         "n_out": int(out_mask.sum()),
         "var_in": mean(var[~out_mask]),
@@ -58,3 +72,27 @@ def ood_summary(arrays: Mapping[str, np.ndarray], heldout: np.ndarray) -> dict[s
         "rmse_in": None if not (~out_mask).any() else rmse(target[~out_mask], pred[~out_mask]),
         "rmse_out": None if not out_mask.any() else rmse(target[out_mask], pred[out_mask]),
     }
+
+
+def alarm_summary(
+    arrays: Mapping[str, np.ndarray], familiar: np.ndarray, bad_error: float, delta: float
+) -> dict[str, float | int | None]:
+    """Per p-value column, handing over at p <= delta: the false-alarm rate on `familiar` frames (bounded
+    by delta on frames like the validation ones), the fraction of all frames it flags, and the fraction of
+    badly predicted frames (|error| > `bad_error`) it flags."""
+    familiar = np.asarray(familiar, dtype=bool)
+    bad = np.abs(np.asarray(arrays["target"]) - np.asarray(arrays["mean"])) > bad_error
+    out: dict[str, float | int | None] = {
+        "delta": delta,
+        "n_familiar": int(familiar.sum()),
+        "n_bad": int(bad.sum()),
+    }
+    for key, p in arrays.items():
+        if not key.startswith(NOVELTY_PREFIX + "p_"):
+            continue
+        flagged = np.asarray(p, dtype=np.float64) <= delta
+        name = key.removeprefix(NOVELTY_PREFIX + "p_")
+        out[f"flagged_{name}"] = float(flagged.mean()) if len(flagged) else None
+        out[f"false_alarm_{name}"] = float(flagged[familiar].mean()) if familiar.any() else None
+        out[f"flags_bad_{name}"] = float(flagged[bad].mean()) if bad.any() else None
+    return out

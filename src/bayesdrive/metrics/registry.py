@@ -78,7 +78,19 @@ _CONFORMAL = tuple(
         Metric(f"mc_coverage_{level}", "nominal", "", f"coverage of the raw MC (Gaussian) {level}% interval"),
     )
 )
-METRICS: dict[str, Metric] = {m.name: m for m in (*_ALL, *_CONFORMAL)}
+# Novelty (metrics.json `ood` and `novelty`, bayesdrive.novelty): per score, the variance's readings too.
+NOVELTY_SCORES = ("mahalanobis", "gmm", "knn", "var", "var_two_sided")
+_NOVELTY = tuple(
+    m
+    for score in NOVELTY_SCORES
+    for m in (
+        Metric(f"auroc_{score}", "higher", "", f"AUROC of {score} separating held-out or other-log frames"),
+        Metric(f"false_alarm_{score}", "lower", "", f"familiar test frames with {score}'s p-value <= delta"),
+        Metric(f"flags_bad_{score}", "higher", "", f"badly predicted frames with {score}'s p-value <= delta"),
+        Metric(f"flagged_{score}", "nominal", "", f"frames with {score}'s p-value <= delta"),
+    )
+)
+METRICS: dict[str, Metric] = {m.name: m for m in (*_ALL, *_CONFORMAL, *_NOVELTY)}
 
 
 def metric(key: str) -> Metric:
@@ -109,6 +121,8 @@ COMPARE = _view(
     *(f"test/{m}" for m in ("spearman", "ause", "sharpness")),
     "scarcity/test/density_spearman",
     *(f"conformal/test/{m}_95" for m in ("coverage", "window_min", "half_width", "width_vs_oracle")),
+    *(f"ood/auroc_{s}" for s in NOVELTY_SCORES),
+    *(f"novelty/test/false_alarm_{s}" for s in ("mahalanobis", "gmm", "knn")),
     "val/rmse",
     *(f"convergence/{m}" for m in CONVERGENCE),
     "runtime_s",

@@ -18,6 +18,7 @@ from bayesdrive.metrics.recalibration import Recalibration
 from bayesdrive.models import SteeringModule
 from bayesdrive.models.module import calibration_state
 from bayesdrive.models.predictor import Predictor
+from bayesdrive.novelty import NoveltyScorer
 from bayesdrive.records import atomic_write, read_record
 
 
@@ -59,6 +60,13 @@ def store_recalibration(
     state["bayesdrive"]["tau_inv"] = recalibration.tau_inv
     if calibration is not None:
         state["bayesdrive"]["calibration"] = calibration_state(calibration)
+    atomic_write(path, lambda f: torch.save(state, f))
+
+
+def store_novelty(path: str | os.PathLike, scorer: NoveltyScorer) -> None:
+    """Put the novelty scorer fitted after training into the checkpoint, for evaluate, drive and export."""
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    state.setdefault("bayesdrive", {})["novelty"] = scorer.state()
     atomic_write(path, lambda f: torch.save(state, f))
 
 

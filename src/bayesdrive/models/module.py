@@ -21,6 +21,7 @@ from bayesdrive.metrics import baseline_rmse, split_curves
 from bayesdrive.metrics.collector import PredictionGatherer
 from bayesdrive.metrics.recalibration import KINDS, Recalibration, fit_recalibration
 from bayesdrive.models.predictor import Predictor
+from bayesdrive.novelty import NoveltyScorer
 from bayesdrive.seeding import derived_seed
 
 Batch = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
@@ -77,6 +78,7 @@ class SteeringModule(pl.LightningModule):
         self.recalibrations: dict[str, Recalibration] = {}  # every kind, fitted on the final validation
         # the final validation's predictions (checkpoints.calibration_frames): conformal intervals' pool
         self.calibration: dict[str, np.ndarray] | None = None
+        self.novelty: NoveltyScorer | None = None  # fitted after training on the training frames' features
         self.train_loss = MeanMetric()
         self.gatherers = nn.ModuleDict({s: PredictionGatherer(self.method.parts) for s in ("val", "test")})
         self.register_buffer("train_label_mean", torch.zeros((), dtype=torch.float64))
@@ -105,7 +107,7 @@ class SteeringModule(pl.LightningModule):
 
     def predictor_with(self, mc: SamplerConfig) -> Predictor:
         """The same predictive under another app's sampler settings (evaluate's, drive's, export's)."""
-        return Predictor(self.net, self.label_scale, self.recalibration, mc, self.method)
+        return Predictor(self.net, self.label_scale, self.recalibration, mc, self.method, self.novelty)
 
     @property
     def samples(self) -> int:
@@ -270,6 +272,8 @@ class SteeringModule(pl.LightningModule):
         self.history = {k: list(v) for k, v in state.get("history", self.history).items()}
         if "calibration" in state:
             self.calibration = calibration_arrays(state["calibration"])
+        if "novelty" in state:
+            self.novelty = NoveltyScorer.from_state(state["novelty"])
         if "recalibration" in state:
             self.recalibration = Recalibration.from_params(state["recalibration"])
         elif state.get("tau_inv"):

@@ -17,6 +17,7 @@ from torch import nn
 from bayesdrive.mc.sampling import SamplerConfig, mc_samples
 from bayesdrive.methods import MCDropout, Method, Predictive
 from bayesdrive.metrics.recalibration import Recalibration
+from bayesdrive.novelty import NoveltyScorer, layer_features
 
 
 class Predictor:
@@ -30,12 +31,14 @@ class Predictor:
         recalibration: Recalibration | None = None,
         mc: SamplerConfig | None = None,
         method: Method | None = None,
+        novelty: NoveltyScorer | None = None,
     ) -> None:
         self.net = net
         self.label_scale = label_scale  # the module's buffer, if any: it follows set_label_statistics
         self.recalibration = recalibration or Recalibration()
         self.mc = mc or SamplerConfig()
         self.method = method or MCDropout()
+        self.novelty = novelty  # the distance-aware score beside the variance (None: not fitted)
 
     @property
     def stochastic(self) -> bool:
@@ -77,3 +80,11 @@ class Predictor:
         """Mean and recalibrated variance per frame, float64 arrays."""
         mean, var = self.raw(x, samples)
         return mean.double().numpy(), self.recalibration.variance(var.double().numpy())
+
+    def novelty_columns(self, x: torch.Tensor) -> dict[str, np.ndarray]:
+        """`novelty_<kind>` scores and `novelty_p_<kind>` p-values per frame (one deterministic pass);
+        empty where no scorer is fitted."""
+        if self.novelty is None:
+            return {}
+        features = layer_features(self.net, x, self.novelty.settings.layers)
+        return self.novelty.columns({k: v.double().numpy() for k, v in features.items()})

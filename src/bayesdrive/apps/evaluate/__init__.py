@@ -15,9 +15,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from bayesdrive.apps.evaluate.curves import human_commands, kappa_curve, novelty, prefix_metrics, t_grid
+from bayesdrive.apps.evaluate.curves import (
+    human_commands,
+    kappa_curve,
+    other_logs_ood,
+    prefix_metrics,
+    t_grid,
+)
 from bayesdrive.apps.evaluate.draws import (
     Draw,
     cached_draw,
@@ -26,12 +33,14 @@ from bayesdrive.apps.evaluate.draws import (
     other_logs_data,
 )
 from bayesdrive.apps.evaluate.intervals import frame_predictions
+from bayesdrive.apps.evaluate.novelty import alarms, checkpoint_scorer, split_columns
 from bayesdrive.apps.evaluate.outputs import write_outputs
 from bayesdrive.config import validate_evaluate
 from bayesdrive.control.humans import build_human
 from bayesdrive.data.datamodule import build_datamodule
 from bayesdrive.errors import unwrapped_input_errors
 from bayesdrive.mc.sampling import SamplerConfig
+from bayesdrive.metrics.conditions import ood_summary
 from bayesdrive.metrics.uncertainty import rmse_zero
 from bayesdrive.models.checkpoints import find_checkpoints, job_dir_of, load_module
 
@@ -56,6 +65,17 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         return cached_draw(predictor, ckpt, cfg, own, "test")
 
     frames, conformal = frame_predictions(draw, predictor, module.calibration, cfg.conformal, ckpt)
+    predictor.novelty, novelty_fit = checkpoint_scorer(module, cfg, own)
+    val_var = None if module.calibration is None else module.calibration["var"]
+    frames |= split_columns(predictor, data, str(cfg.split), frames["var"], val_var)
+
+    def own_test_columns(test: Draw) -> dict[str, np.ndarray]:
+        var = predictor.recalibration.variance(test.predictive(predictor)[1])
+        return split_columns(predictor, own, "test", var, val_var)
+
+    heldout = own_heldout(own) if data is own else None
+    familiar = np.zeros(len(draw.index), bool) if heldout is None else ~heldout[draw.index]
+    delta = predictor.novelty.settings.delta if predictor.novelty else 0.05
     return {
         "checkpoint": str(ckpt.resolve()),
         "job_dir": str(job) if job else None,
@@ -68,10 +88,27 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "rmse_zero": rmse_zero(draw.target),
         "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, predictor)},
         "kappa": kappa_curve(draw, [float(k) for k in cfg.kappa], u_human, predictor),
-        "ood": None if data is own else novelty(draw, own_test(), predictor),
+        "ood": other_logs_ood(draw, own_test(), predictor, frames, own_test_columns)
+        if heldout is None
+        else heldout_ood(frames, heldout),
+        "novelty": None
+        if novelty_fit is None
+        else {"fit": novelty_fit, "alarms": alarms(frames, familiar, module.calibration, delta)},
         "conformal": conformal,
         "frames": frames,  # per-frame predictions: write_outputs puts them in predictions/, not the JSON
     }
+
+
+def own_heldout(own: dict[str, Any]) -> np.ndarray:
+    """Per frame of the checkpoint's own data: of a condition its training held out."""
+    datamodule = build_datamodule(own)
+    frames = datamodule.load_frames()
+    return np.zeros(len(frames.labels), bool) if datamodule.heldout is None else datamodule.heldout
+
+
+def heldout_ood(frames: dict[str, np.ndarray], heldout: np.ndarray) -> dict[str, Any] | None:
+    """On the checkpoint's own split: how well each score flags the conditions its training held out."""
+    return ood_summary(frames, heldout) if heldout[frames["index"]].any() else None
 
 
 @unwrapped_input_errors()

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -65,11 +65,20 @@ def kappa_curve(
     }
 
 
-def novelty(other: Draw, own_test: Draw, predictor: Predictor) -> dict[str, Any]:
-    """Does the network know it is somewhere new? The variance's AUROC for these frames vs its own test."""
+def other_logs_ood(
+    other: Draw,
+    own_test: Draw,
+    predictor: Predictor,
+    other_columns: dict[str, np.ndarray],
+    own_columns: Callable[[Draw], dict[str, np.ndarray]],
+) -> dict[str, Any]:
+    """Does the network know it is somewhere new? The AUROC of the variance and of each novelty score
+    (`novelty_*` columns of these frames; `own_columns` gives the own test frames') against its own test."""
     parts = [own_test, other]
     moments = [d.predictive(predictor) for d in parts]
-    arrays = {
+    own = own_columns(own_test)
+    scores = {k: np.concatenate([own[k], other_columns[k]]) for k in own if k.startswith("novelty_")}
+    arrays = scores | {
         "index": np.arange(sum(len(d.target) for d in parts)),
         "target": np.concatenate([d.target for d in parts]),
         "mean": np.concatenate([m for m, _ in moments]),

@@ -1,0 +1,2 @@
+# No novelty scorer: the variance is the only uncertainty the records and predictions hold.
+scores: []
