@@ -23,9 +23,10 @@ seed: 0              # seeds the MC masks (with split, batch and block) and the 
 mc:                  # the sampler of every app (bayesdrive.config.SamplerConfig), plus:
   samples: 100       # T_max: one draw per checkpoint; every T in t_grid up to it is a prefix of it
   t_grid: [1, 2, 3, 5, 10, 20, 30, 50, 100]
-  block: 10          # passes per seeded block: draws of any T share their first samples
-  precision: fp32    # fixed by default so evaluations compare across machines
-  channels_last: false
+  block: 10          # passes per seeded block: draws of any T share their first samples (each block
+                     # reruns conv1 and conv2's partials: at T = 100 the draw takes 1.3-2x one call's time)
+  precision: fp32    # fixed by default so evaluations compare across machines; the sampler that ran
+  channels_last: false  # (auto resolved) is each checkpoint's `sampler` record and keys the draw cache
   cache: true        # reuse and extend the draw cached under ${paths.cache_dir}/mc-samples
 
 # Shared control u = (1 - s) u_net + s u_human, s = clip(kappa * Var / label_scale^2, 0, 1): kappa is

@@ -18,6 +18,8 @@ seed: ${seed}
 rebalance: false      # inverse-density sampling over curvature bins
 holdout: null         # e.g. {camera: [left]}: train without these conditions, test on them
 label_smoothing_s: 0.0  # > 0: train on the labels' centred moving average over this many s (val/test raw)
+format: local         # local (memory-mapped cache) | litdata (LitData streaming; needs the `data` extra)
+stream_dir: null      # litdata: where the optimised splits live (null: <cache_dir>/stream)
 augment:
   _target_: bayesdrive.data.augment.Augment
   flip_p: 0.5
@@ -32,6 +34,8 @@ source:
   name: ???
   on_bad_frame: ${data.on_bad_frame}
   workers: 0          # decoding processes (0: min(8, cores)); once per cache entry
+  chunk_frames: 1024  # frames a process decodes and writes at a time: the build's memory and resume step
+  draft: false        # JPEG reduced-size decoding where the crop allows (faster; within docs/DATA.md's tolerance)
   vehicle: ${vehicle}
   reader: ???
   preprocess:

@@ -10,6 +10,8 @@ color: rgb        # rgb | yuv network input
 augment: null     # e.g. the augment block of data/udacity_sim.yaml
 rebalance: false  # inverse-density sampling over curvature bins
 holdout: null     # e.g. {time: [night], weather: [fog]}: train without them, test on them (metrics.json `ood`)
+format: local     # local (memory-mapped cache) | litdata (LitData streaming; needs the `data` extra)
+stream_dir: null  # litdata: where the optimised splits live (null: <cache_dir>/stream)
 source:
   _target_: bayesdrive.data.SyntheticSource
   _convert_: all

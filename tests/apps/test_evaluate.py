@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from bayesdrive.apps import evaluate as evaluation
 from bayesdrive.apps.evaluate import draws, outputs
 from bayesdrive.apps.train import train
 from bayesdrive.errors import ConfigError
+from bayesdrive.mc.sampling import resolve_precision
 from bayesdrive.metrics.registry import T_CURVE
 from bayesdrive.models.checkpoints import find_checkpoints
 from conftest import compose_config
@@ -81,6 +83,35 @@ def test_the_cache_is_reused_and_extended(job: Path, tmp_path: Path, monkeypatch
     assert len(calls) == 4
     evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", "mc.algorithm=batched"))
     assert len(calls) == 5
+    # and the precision that runs: auto is the draw of what it resolves to on this machine
+    resolved = "fp32" if resolve_precision("auto", torch.device("cpu")) is None else "bf16"
+    evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", f"mc.precision={resolved}"))
+    drawn = len(calls)
+    auto = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", "mc.precision=auto"))
+    assert len(calls) == drawn and auto["checkpoints"][0]["sampler"]["precision"] == resolved
+
+
+def test_one_data_module_and_a_progress_line_for_the_draw(
+    job: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """The checkpoint's data is read once, not per stage; the draw logs its count and rate (the lines
+    reach Hydra's evaluate.log when the output is no terminal)."""
+    built: list[dict[str, Any]] = []
+    real = evaluation.build_datamodule
+    monkeypatch.setattr(evaluation, "build_datamodule", lambda data: built.append(data) or real(data))
+    with caplog.at_level(logging.INFO, logger=draws.log.name):
+        record = evaluation.evaluate(eval_config(tmp_path, job, "mc.samples=5", "mc.cache=false"))
+    assert len(built) == 1
+    assert record["checkpoints"][0]["sampler"] == {
+        "block": 4,
+        "chunk": 512,
+        "precision": "fp32",
+        "channels_last": False,
+        "algorithm": "factored",
+    }
+    n = len(record["checkpoints"][0]["frames"]["index"])
+    lines = [r.getMessage() for r in caplog.records if r.name == draws.log.name]
+    assert lines[-1].startswith(f"MC draw of test, passes 0-8: {n}/{n} frames, ") and "frames/s" in lines[-1]
 
 
 def test_kappa_curve_runs_from_network_to_human(job: Path, tmp_path: Path) -> None:

@@ -167,3 +167,69 @@ def load_log(
         split=split or SplitSpec(by="time", block_s=2.0, gap_s=0.6),
     )
     return source.load(str(cache))
+
+
+K2K19_ROUTE = "99c94dc769b5d96e|2018-07-09--13-22-39"
+K2K19_BOOT_S = 1000.0  # boot time of the route's first frame
+
+
+def k2k19_colour(segment: int, frame: int) -> tuple[int, int, int]:
+    """A flat colour per frame, 18 levels from its neighbours in red and green: HEVC keeps them apart."""
+    return (20 + 18 * frame, 235 - 18 * frame, (40 + 60 * segment + 9 * frame) % 256)
+
+
+def write_hevc(
+    path: Path, colours: Sequence[tuple[int, int, int]], size: tuple[int, int] = (128, 96)
+) -> Path:
+    """A raw HEVC elementary stream (like comma2k19's video.hevc), one flat-colour frame per colour."""
+    av = pytest.importorskip("av", reason="PyAV (the `data` extra) writes and reads the HEVC fixtures")
+    if "libx265" not in av.codecs_available:
+        pytest.skip("this PyAV build has no libx265 encoder for the HEVC fixtures")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    width, height = size
+    with av.open(str(path), "w", format="hevc") as out:
+        stream = out.add_stream("libx265", rate=20)
+        stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
+        stream.options = {"x265-params": "log-level=none"}
+        for colour in colours:
+            image = np.empty((height, width, 3), np.uint8)
+            image[:] = colour
+            out.mux(stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")))
+        out.mux(stream.encode())
+    return path
+
+
+def k2k19_steering(t: np.ndarray) -> np.ndarray:
+    """The fixture's CAN steering angle (deg): 0.5 deg per 10 ms sample, linear in boot time."""
+    return 50.0 * (t - K2K19_BOOT_S)
+
+
+def write_comma2k19(
+    root: Path,
+    segments: Sequence[int] = (0, 1),
+    frames: int = 12,
+    gap_at: tuple[int, int] | None = None,
+) -> Path:
+    """A comma2k19 route: per segment video.hevc (128x96), frame_times at 20 Hz continuing across
+    segments, CAN steering_angle and speed at 100 Hz 4 ms after the frame clock. `gap_at` (segment,
+    frame) drops the CAN samples within 0.12 s of that frame. Returns the route's folder."""
+    route = root / "Chunk_3" / K2K19_ROUTE
+    for k, seg in enumerate(segments):
+        folder = route / str(seg)
+        write_hevc(folder / "video.hevc", [k2k19_colour(k, i) for i in range(frames)])
+        frame_t = K2K19_BOOT_S + (k * frames + np.arange(frames)) / 20.0
+        can_t = np.arange(frame_t[0] - 0.05 + 0.004, frame_t[-1] + 0.05, 0.01)
+        if gap_at is not None and gap_at[0] == seg:
+            can_t = can_t[np.abs(can_t - frame_t[gap_at[1]]) >= 0.12]
+        arrays = {
+            "global_pose/frame_times": frame_t,
+            "processed_log/CAN/steering_angle/t": can_t,
+            "processed_log/CAN/steering_angle/value": k2k19_steering(can_t),
+            "processed_log/CAN/speed/t": can_t,
+            "processed_log/CAN/speed/value": np.full((len(can_t), 1), 29.0),  # (N, 1) like the real files
+        }
+        for name, values in arrays.items():
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
+            with open(folder / name, "wb") as f:  # np.save on a path would append `.npy`
+                np.save(f, values)
+    return route

@@ -50,7 +50,7 @@ def test_log_frames_are_decoded_once_and_reused(tmp_path: Path, monkeypatch) -> 
     def fail(*args, **kwargs):
         raise AssertionError("decoded again")
 
-    monkeypatch.setattr(logsource, "decode_all", fail)
+    monkeypatch.setattr(logsource, "decode_into", fail)
     again = load_log(UdacitySim(root=str(root)), tmp_path / "cache", crop=(60, 25))
     assert isinstance(again.images, np.memmap)
     np.testing.assert_array_equal(first.images, again.images)

@@ -9,7 +9,7 @@ import torch
 
 from bayesdrive.apps.train import train, trainer_precision
 from bayesdrive.mc.dropout import stochastic_layers
-from bayesdrive.mc.sampling import resolve_precision
+from bayesdrive.mc.sampling import cpu_has_bf16_units, resolve_precision
 from bayesdrive.models.checkpoints import load_module
 from bayesdrive.models.schedules import warmup_cosine
 
@@ -75,6 +75,20 @@ def test_auto_precision_follows_the_hardware_and_explicit_values_pass() -> None:
     assert trainer_precision("auto", "cpu") == ("bf16-mixed" if bf16 else "32-true")
     assert trainer_precision("32-true", "cpu") == "32-true"
     assert trainer_precision("16-mixed", "gpu") == "16-mixed"
+
+
+@pytest.mark.parametrize(
+    ("flags", "bf16"),
+    [
+        ("avx512f avx512bw avx512_vnni", False),
+        ("avx512f avx512_bf16", True),
+        ("avx2 amx_bf16 amx_tile", True),
+    ],
+)
+def test_auto_picks_bf16_only_on_cpus_with_bf16_units(tmp_path, flags: str, bf16: bool) -> None:
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text(f"processor\t: 0\nflags\t\t: fpu sse2 {flags}\n")
+    assert cpu_has_bf16_units(str(cpuinfo)) is bf16  # AVX-512 alone emulates bf16: slower than fp32
 
 
 def test_progress_bar_shows_the_scaled_loss(make_config, probe) -> None:

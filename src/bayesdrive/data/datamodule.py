@@ -23,7 +23,7 @@ from bayesdrive.data.labels import (
     plot_histograms,
     smoothed_training_labels,
 )
-from bayesdrive.data.preprocess import to_color
+from bayesdrive.data.preprocess import FrameBatch, frame_batch, to_color
 from bayesdrive.errors import DataError
 from bayesdrive.seeding import derived_seed
 
@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 # Keys of a data config that only its source reads, through interpolation (`${data.root}`), so that the
 # command line says `data.root=...` rather than `data.source.reader.root=...`.
 SOURCE_KEYS = ("root", "on_bad_frame")
+FORMATS = ("local", "litdata")  # data.format: the memory-mapped cache, or LitData's streaming engine
 
 
 class FrameSource(Protocol):
@@ -42,6 +43,8 @@ class FrameDataset(Dataset):
 
     An item key is a position, or (position, epoch) from an augmenting sampler: the augmentation draw
     then depends only on (seed, epoch, frame index), never on which worker process loads the frame.
+    A loader fetches a whole batch through `__getitems__`: one read of the frames and one colour and
+    float conversion per batch, not per item.
     """
 
     def __init__(
@@ -60,14 +63,19 @@ class FrameDataset(Dataset):
         return len(self.indices)
 
     def __getitem__(self, key: int | tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor, int]:
-        i, epoch = key if isinstance(key, tuple) else (key, None)
-        j = int(self.indices[i])
-        image, label = np.array(self.frames.images[j]), float(self.frames.labels[j])
-        if self.augment is not None and epoch is not None:
-            image, label = self.augment(image, label, self.augment.rng(self.seed, epoch, j))
-        image = torch.from_numpy(to_color(image, self.color)).permute(2, 0, 1)
-        image = image.float().div_(127.5).sub_(1.0)
-        return image, torch.tensor(label), j
+        image, label, index = self.__getitems__([key])[0]
+        return image, label, int(index)
+
+    def __getitems__(self, keys: Sequence[int | tuple[int, int]]) -> list[tuple[torch.Tensor, ...]]:
+        pairs = [key if isinstance(key, tuple) else (key, None) for key in keys]
+        index = np.asarray(self.indices)[[i for i, _ in pairs]].astype(np.int64)
+        return list(zip(*self.batch(index, [epoch for _, epoch in pairs]), strict=True))
+
+    def batch(self, index: np.ndarray, epochs: Sequence[int | None]) -> FrameBatch:
+        """Frames `index` (global) as a batch; each is augmented where its epoch is not None."""
+        images = np.asarray(self.frames.images[index])
+        labels = np.asarray(self.frames.labels[index], dtype=np.float32)
+        return frame_batch(images, labels, index, epochs, self.augment, self.seed, self.color)
 
 
 class EpochShuffleSampler(Sampler[int]):
@@ -105,8 +113,9 @@ class DrivingDataModule(pl.LightningDataModule):
     `augment` (train only) and `rebalance` (inverse-density sampling over curvature bins) are off by
     default. `holdout` ({tag: [values]}) moves frames of those conditions out of train and val into
     test, for the out-of-distribution check. `label_smoothing_s` > 0 trains on the moving average of
-    the labels over that many seconds (validation and test stay raw). Build it from a data config with
-    `build_datamodule`.
+    the labels over that many seconds (validation and test stay raw). `format="litdata"` streams the
+    splits through LitData (bayesdrive.data.streaming; optimised under `stream_dir`, default
+    `<cache_dir>/stream`). Build it from a data config with `build_datamodule`.
     """
 
     def __init__(
@@ -123,6 +132,8 @@ class DrivingDataModule(pl.LightningDataModule):
         rebalance: bool = False,
         holdout: Mapping[str, Sequence[str]] | None = None,
         label_smoothing_s: float = 0.0,
+        format: str = "local",
+        stream_dir: str | None = None,
     ) -> None:
         super().__init__()
         self.source, self.cache_dir = source, cache_dir
@@ -134,6 +145,7 @@ class DrivingDataModule(pl.LightningDataModule):
         if label_smoothing_s < 0:
             raise DataError(f"data.label_smoothing_s must be >= 0, got {label_smoothing_s}")
         self.label_smoothing_s = float(label_smoothing_s)
+        self.format, self.stream_dir = self._check_format(format, rebalance), stream_dir
         self.frames: FrameSet | None = None
         self.heldout: np.ndarray | None = None  # per frame: of a held-out condition
         to_color(np.zeros((1, 1, 3), np.uint8), color)  # rejects an unknown colour space now
@@ -195,7 +207,40 @@ class DrivingDataModule(pl.LightningDataModule):
         labels = np.asarray(self.frames.labels[self.frames.indices("train")], dtype=np.float64)
         return float(labels.mean()), float(np.sqrt(np.mean(labels**2)))
 
+    @staticmethod
+    def _check_format(format: str, rebalance: bool) -> str:
+        if format not in FORMATS:
+            raise DataError(f"data.format must be one of {', '.join(FORMATS)}, got {format!r}")
+        if format == "litdata" and rebalance:
+            raise DataError("data.rebalance=true is not supported with data.format=litdata")
+        return format
+
+    def _stream_loader(self, split: str, train: bool, shard: bool = False) -> DataLoader:
+        """LitData's loader over `split`, optimised on first use (train: shuffled per epoch, augmented).
+
+        Train, and val/test inside the Trainer (`shard`), read this rank's shard; an eval loader otherwise
+        reads the whole split in order on every rank, as the local format's does.
+        """
+        from litdata import StreamingDataLoader
+        from litdata.utilities.env import _DistributedEnv
+
+        from bayesdrive.data.streaming import FrameStream, stream_split
+
+        ds = self.dataset(split, train)
+        stream_dir = self.stream_dir or str(Path(self.cache_dir) / "stream")
+        name = str(getattr(self.source, "name", type(self.source).__name__.lower().removesuffix("source")))
+        folder = stream_split(ds.frames, split, ds.indices, stream_dir, name)
+        # train: LitData's default drop_last (equal shards under DDP); eval: every frame, shards may differ
+        drop_last = None if train else False
+        stream = FrameStream(folder, ds, train, shuffle=train, seed=self.seed, drop_last=drop_last)
+        if not (train or shard):
+            stream.distributed_env = _DistributedEnv(world_size=1, global_rank=0, num_nodes=1)
+        batch_size = self.batch_size if train else self.eval_batch_size
+        return StreamingDataLoader(stream, batch_size=batch_size, num_workers=self.num_workers)
+
     def _loader(self, split: str, train: bool) -> DataLoader:
+        if self.format == "litdata":
+            return self._stream_loader(split, train)
         ds = self.dataset(split, train)
         sampler = None
         if train:
@@ -221,9 +266,13 @@ class DrivingDataModule(pl.LightningDataModule):
         return self._loader(split, train=False)
 
     def val_dataloader(self) -> DataLoader:
+        if self.format == "litdata":
+            return self._stream_loader("val", train=False, shard=True)
         return self.eval_dataloader("val")
 
     def test_dataloader(self) -> DataLoader:
+        if self.format == "litdata":
+            return self._stream_loader("test", train=False, shard=True)
         return self.eval_dataloader("test")
 
     def write_report(self, output_dir: str | Path) -> dict[str, object]:

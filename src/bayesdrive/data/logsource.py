@@ -1,5 +1,6 @@
 """The one path from a driving log to a FrameSet: read the index, decode + preprocess once into a
-uint8 cache (worker processes, progress bar), convert labels with the vehicle, split without leakage.
+uint8 cache (worker processes, chunk by chunk straight to disk, resumable, a progress line in the log),
+convert labels with the vehicle, split without leakage.
 
 The cache is keyed by the image refs (with their sizes and mtimes) and the preprocessing, not by the
 split or the labels, so every run and sweep job over the same logs and crop reuses the same frames.
@@ -11,24 +12,30 @@ import hashlib
 import logging
 import multiprocessing as mp
 import os
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from functools import partial
+from itertools import groupby
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 from PIL import Image
-from rich.progress import track
 
-from bayesdrive.data.cache import cached_arrays
+from bayesdrive.console import progress_log
+from bayesdrive.data.cache import ChunkedArray, resumable_arrays
 from bayesdrive.data.frames import FrameSet
 from bayesdrive.data.preprocess import BadFrame, Preprocess
 from bayesdrive.data.readers import H5_SEP, LogTable
 from bayesdrive.data.splits import SplitSpec, assign_splits
 from bayesdrive.data.vehicle import Vehicle
-from bayesdrive.errors import DataError
+from bayesdrive.data.video import decode_frames, is_video_ref, split_video_ref
+from bayesdrive.errors import DataError, check
 
 log = logging.getLogger(__name__)
 DECODER_VERSION = 1
+Decoded = tuple[np.ndarray | None, str]  # a frame, or None and why it is unusable
+CHUNK_FRAMES = 1024  # frames a worker decodes and writes at a time: its memory, the resume step
 BAD_FRAME_MODES = ("error", "skip")
 
 
@@ -39,49 +46,125 @@ class LogReader(Protocol):
 _H5_FILES: dict[str, Any] = {}
 
 
-def decode(ref: str) -> np.ndarray:
-    """RGB uint8 (H, W, 3) of an image file or of `<file.h5>::<dataset>::<index>` (CHW in the file)."""
+def decode(ref: str, preprocess: Preprocess | None = None, draft: bool = False) -> np.ndarray:
+    """RGB uint8 (H, W, 3) of an image file or of `<file.h5>::<dataset>::<index>` (CHW in the file),
+    preprocessed when `preprocess` is given; `draft` lets a JPEG decode at a reduced size where
+    `Preprocess.draft_scale` allows it (several times faster, within a pixel tolerance: docs/DATA.md)."""
     if H5_SEP in ref:
         import h5py
 
         file, key, index = ref.split(H5_SEP)
         if file not in _H5_FILES:
             _H5_FILES[file] = h5py.File(file, "r")
-        return np.ascontiguousarray(np.asarray(_H5_FILES[file][key][int(index)]).transpose(1, 2, 0))
+        image = np.ascontiguousarray(np.asarray(_H5_FILES[file][key][int(index)]).transpose(1, 2, 0))
+        return image if preprocess is None else preprocess(image)
     with Image.open(ref) as im:
+        scale = preprocess.draft_scale(im.size) if draft and preprocess and im.format == "JPEG" else 1
+        if scale > 1:
+            full = im.width
+            im.draft("RGB", (im.width // scale, im.height // scale))
+            scale = full // im.width  # what the decoder chose: at least the size asked for
         im.load()
-        return np.asarray(im.convert("RGB"))
+        image = np.asarray(im.convert("RGB"))
+    if preprocess is None:
+        return image
+    return (preprocess.reduced(scale) if scale > 1 else preprocess)(image)
 
 
-def _decode_one(ref: str, preprocess: Preprocess) -> tuple[np.ndarray | None, str]:
+def _failure(ref: str, err: Exception) -> str:
+    if isinstance(err, FileNotFoundError):
+        return f"image {ref} not found"
+    if isinstance(err, BadFrame):
+        return f"image {ref}: {err}"
+    return f"image {ref} cannot be decoded ({type(err).__name__}: {err})"
+
+
+def decode_refs(refs: list[str], preprocess: Preprocess, draft: bool = False) -> Iterator[Decoded]:
+    """(frame or None, reason) per ref, in order; consecutive frames of one video decode in one pass."""
+    for file, run in groupby(refs, key=lambda r: split_video_ref(r)[0] if is_video_ref(r) else None):
+        if file is None:
+            for ref in run:
+                try:
+                    yield decode(ref, preprocess, draft), ""
+                except (OSError, ValueError, KeyError) as err:  # BadFrame is a ValueError
+                    yield None, _failure(ref, err)
+        else:
+            yield from _decode_video(file, list(run), preprocess)
+
+
+def _decode_video(file: str, refs: list[str], preprocess: Preprocess) -> Iterator[Decoded]:
+    indices = [split_video_ref(r)[1] for r in refs]
+    order = np.argsort(indices, kind="stable")
+    out: list[Decoded] = [(None, "")] * len(refs)
+    done = 0
     try:
-        return preprocess(decode(ref)), ""
-    except FileNotFoundError:
-        return None, f"image {ref} not found"
-    except BadFrame as err:
-        return None, f"image {ref}: {err}"
-    except (OSError, ValueError, KeyError) as err:
-        return None, f"image {ref} cannot be decoded ({type(err).__name__}: {err})"
+        for done, frame in enumerate(decode_frames(file, [indices[i] for i in order]), start=1):
+            try:
+                out[order[done - 1]] = preprocess(frame), ""
+            except BadFrame as err:
+                out[order[done - 1]] = None, _failure(refs[order[done - 1]], err)
+    except (OSError, ValueError) as err:
+        for i in order[done:]:
+            out[i] = None, _failure(refs[i], err)
+    yield from out
 
 
-def decode_all(refs: list[str], preprocess: Preprocess, workers: int) -> dict[str, np.ndarray]:
-    """Frames (N, H, W, 3) uint8, an ok flag and a reason per ref; worker processes when workers > 1."""
-    frames = np.zeros((len(refs), preprocess.height, preprocess.width, 3), dtype=np.uint8)
-    reason = [""] * len(refs)
-    work = partial(_decode_one, preprocess=preprocess)
-    desc = f"decoding {len(refs)} frames"
-    if workers > 1 and len(refs) > 1:
+def _decode_chunk(k: int, refs: list[str], frames: ChunkedArray, preprocess: Preprocess, draft: bool) -> int:
+    """Decode chunk `k` (its refs) into `frames`; runs in a worker process, writes only its own rows."""
+    rows = frames.rows(k)
+    out = np.zeros((len(rows), *frames.shape[1:]), dtype=np.uint8)
+    bad = {}
+    for pos, (image, reason) in enumerate(decode_refs(refs, preprocess, draft)):
+        if image is None:
+            bad[str(rows.start + pos)] = reason
+        else:
+            out[pos] = image
+    frames.write(k, out)
+    frames.finish(k, {"bad": bad})
+    return len(rows)
+
+
+def decode_into(
+    work: Path,
+    refs: list[str],
+    preprocess: Preprocess,
+    workers: int,
+    chunk_frames: int = CHUNK_FRAMES,
+    draft: bool = False,
+) -> dict[str, np.ndarray]:
+    """Frames of `refs` decoded chunk by chunk into `work/frames.npy` (memory: a chunk per process),
+    skipping chunks a killed build finished; returns the ok flag and the reason per ref."""
+    shape = (len(refs), preprocess.height, preprocess.width, 3)
+    frames = ChunkedArray(work, "frames", shape, np.uint8, chunk_frames)
+    todo = [k for k in range(frames.chunks) if k not in frames.done()]
+    work_on = partial(_decode_chunk, frames=frames, preprocess=preprocess, draft=draft)
+    jobs = ((k, refs[frames.rows(k).start : frames.rows(k).stop]) for k in todo)
+    left = sum(len(frames.rows(k)) for k in todo)
+    if left < len(refs):
+        log.info("resuming the frame cache build: %d of %d frames left", left, len(refs))
+    if workers > 1 and len(todo) > 1:
         ctx = mp.get_context("fork" if os.name == "posix" else None)
-        with ctx.Pool(workers) as pool:
-            results = pool.imap(work, refs, chunksize=32)
-            for i, (img, why) in enumerate(track(results, total=len(refs), description=desc)):
-                frames[i], reason[i] = (img if img is not None else 0), why
+        with ctx.Pool(min(workers, len(todo))) as pool:
+            for _ in progress_log(pool.imap_unordered(_star(work_on), jobs), left, "decoding", log, size=int):
+                pass
     else:
-        for i, ref in enumerate(track(refs, description=desc)):
-            img, reason[i] = work(ref)
-            if img is not None:
-                frames[i] = img
-    return {"frames": frames, "ok": np.array([not r for r in reason]), "reason": np.array(reason, dtype=str)}
+        for _ in progress_log((work_on(k, chunk) for k, chunk in jobs), left, "decoding", log, size=int):
+            pass
+    reason = [""] * len(refs)
+    for record in frames.done().values():
+        for row, why in record["bad"].items():
+            reason[int(row)] = why
+    return {"ok": np.array([not r for r in reason]), "reason": np.array(reason, dtype=str)}
+
+
+class _star:
+    """f(*args) as a picklable callable of one tuple, for Pool.imap."""
+
+    def __init__(self, f: Callable[..., Any]) -> None:
+        self.f = f
+
+    def __call__(self, args: tuple[Any, ...]) -> Any:
+        return self.f(*args)
 
 
 def refs_digest(refs: list[str]) -> str:
@@ -111,10 +194,13 @@ class LogSource:
     on_bad_frame: str = "error"
     workers: int = 0  # decoding processes; 0 = min(8, cpu count)
     name: str = "logs"
+    chunk_frames: int = CHUNK_FRAMES
+    draft: bool = False  # JPEG reduced-size decoding where the crop allows it (docs/DATA.md)
 
     def __post_init__(self) -> None:
         if self.on_bad_frame not in BAD_FRAME_MODES:
             raise DataError(f"data.on_bad_frame must be error or skip, got {self.on_bad_frame!r}")
+        check(self.chunk_frames >= 1, "data.source.chunk_frames", ">= 1", self.chunk_frames)
 
     def load(self, cache_dir: str) -> FrameSet:
         table = self.reader.read()
@@ -127,9 +213,21 @@ class LogSource:
             "n": len(table.refs),
             "preprocess": asdict(self.preprocess),
         }
+        if self.draft:
+            spec["draft"] = True  # only when on: entries of full decoding keep their keys
         workers = self.workers or min(8, os.cpu_count() or 1)
-        arrays = cached_arrays(
-            cache_dir, self.name, spec, lambda: decode_all(table.refs, self.preprocess, workers)
+        arrays = resumable_arrays(
+            cache_dir,
+            self.name,
+            spec,
+            partial(
+                decode_into,
+                refs=table.refs,
+                preprocess=self.preprocess,
+                workers=workers,
+                chunk_frames=self.chunk_frames,
+                draft=self.draft,
+            ),
         )
         ok = np.asarray(arrays["ok"])
         reasons = np.asarray(arrays["reason"])

@@ -8,6 +8,7 @@ label that is not a finite number go to `LogTable.bad` as (origin, reason), orig
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path, PureWindowsPath
@@ -16,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from bayesdrive.data.vehicle import LABEL_KINDS
-from bayesdrive.errors import DataError
+from bayesdrive.errors import DataError, check
 
 H5_SEP = "::"  # an image ref `<file.h5>::<dataset>::<index>` names one frame inside an HDF5 file
 
@@ -65,6 +66,8 @@ def _numbers(raw: pd.Series, column: str, origin: list[str]) -> tuple[np.ndarray
 def resolve_image(path: str, base: Path, subdirs: tuple[str, ...] = ("IMG",)) -> Path:
     """An image path from a log (relative, absolute or Windows-style) resolved against the log's folder."""
     text = str(path).strip()
+    if "\\" not in text and not text.startswith("/") and os.path.isfile(direct := os.path.join(base, text)):
+        return Path(direct)  # the common case, without building every candidate
     candidates = []
     if "\\" in text or re.match(r"^[A-Za-z]:", text):  # recorded on Windows
         parts = PureWindowsPath(text).parts
@@ -95,7 +98,7 @@ def _finish(
     for i, (ref, o) in enumerate(zip(refs, origin, strict=True)):
         if o in bad_rows:
             keep[i] = False
-        elif H5_SEP not in ref and not Path(ref).is_file():
+        elif H5_SEP not in ref and not os.path.isfile(ref):  # os.path: pathlib costs seconds per 1e5 rows
             bad.append((o, f"image {ref} not found"))
             keep[i] = False
     idx = np.flatnonzero(keep)
@@ -257,7 +260,8 @@ class UdacityCh2:
         origin = [f"{file} row {i + 2}" for i in range(len(df))]
         angle, bad = _numbers(df["steering_angle"], "steering_angle", origin)
         stamp = pd.to_numeric(df["frame_id"], errors="coerce").to_numpy(dtype=np.float64)
-        refs = [str(file.parent / "center" / f"{f.strip()}.jpg") for f in df["frame_id"]]
+        folder = str(file.parent / "center")
+        refs = [os.path.join(folder, f"{f.strip()}.jpg") for f in df["frame_id"]]
         time_s = np.where(np.isfinite(stamp), stamp / 1e9, np.arange(len(df)) / 20.0)
         return _finish(
             refs,
@@ -420,3 +424,92 @@ class Manifest:
         return _finish(
             refs, self.sign * label, self.label_kind, drive, np.nan_to_num(time_s), origin, bad, tags
         )
+
+
+_K2K19_STEER = ("processed_log", "CAN", "steering_angle")
+
+
+@dataclass(frozen=True)
+class Comma2k19:
+    """comma2k19 (comma.ai, 2019): `<dongle>|<time>/<segment>/video.hevc` (1164x874, 20 Hz) beside
+    `global_pose/frame_times` and `processed_log/CAN/steering_angle/{t,value}` (numpy files, boot time in
+    s; steering-wheel angle in deg, ~100 Hz). A frame takes the angle interpolated at its time; one further
+    than `max_gap_s` from every CAN sample is bad. Root may be a chunk, a route or one segment; the
+    segments of a route are one drive, so a time split keeps them contiguous.
+    """
+
+    root: str | None = None
+    sign: float = 1.0
+    max_gap_s: float = 0.1
+
+    def read(self) -> LogTable:
+        check(self.max_gap_s > 0, "data.source.reader.max_gap_s", "> 0", self.max_gap_s)
+        root = _require_root(self.root, "comma2k19")
+        videos = sorted(root.rglob("video.hevc"), key=_segment_key)
+        if not videos:
+            raise DataError(f"no <route>/<segment>/video.hevc under {root}")
+        return _concat([self._segment(v) for v in videos])
+
+    def _segment(self, video: Path) -> LogTable:
+        seg = video.parent
+        frame_t = _numpy_file(seg / "global_pose" / "frame_times")
+        can_t = _numpy_file(seg.joinpath(*_K2K19_STEER, "t"))
+        angle = _numpy_file(seg.joinpath(*_K2K19_STEER, "value"))
+        if len(can_t) != len(angle):
+            raise DataError(f"{seg.joinpath(*_K2K19_STEER)}: t has {len(can_t)} samples, value {len(angle)}")
+        order = np.argsort(can_t, kind="stable")  # np.interp needs ascending sample times
+        can_t, angle = can_t[order], angle[order]
+        label = np.interp(frame_t, can_t, angle) if len(can_t) else np.full(len(frame_t), np.nan)
+        gap = _nearest_gap(can_t, frame_t)
+        origin = [f"{seg} frame {i}" for i in range(len(frame_t))]
+        ok = np.isfinite(frame_t) & (gap <= self.max_gap_s) & np.isfinite(label)
+        bad = [(origin[i], self._reason(frame_t[i], gap[i], label[i])) for i in np.flatnonzero(~ok)]
+        return _finish(
+            [f"{video}{H5_SEP}{i}" for i in range(len(frame_t))],  # video refs: bayesdrive.data.video
+            self.sign * label,
+            "wheel_angle_deg",
+            np.full(len(frame_t), seg.parent.name),
+            np.nan_to_num(frame_t),
+            origin,
+            bad,
+            {"segment": np.full(len(frame_t), seg.name)},
+        )
+
+    def _reason(self, time_s: float, gap: float, label: float) -> str:
+        if not np.isfinite(time_s):
+            return f"frame_times {float(time_s)!r} is not a finite number"
+        if not gap <= self.max_gap_s:
+            return f"the nearest CAN steering_angle sample is {gap:.3f} s away (max_gap_s {self.max_gap_s})"
+        return f"steering_angle {float(label)!r} is not a finite number"
+
+
+def _segment_key(video: Path) -> tuple[str, int, str]:
+    """Route, then segment number: segment 10 after segment 9."""
+    seg = video.parent.name
+    return (str(video.parent.parent), int(seg) if seg.isdigit() else -1, seg)
+
+
+def _numpy_file(file: Path) -> np.ndarray:
+    """A 1-D float array from a numpy file (comma2k19's have no `.npy` suffix); (N, 1) is flattened."""
+    if not file.is_file():
+        raise DataError(f"{file} is missing")
+    try:
+        values = np.load(file, allow_pickle=False)
+    except (OSError, ValueError) as err:
+        raise DataError(f"{file} is not a numpy array file ({err})") from err
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim > 1 and values.shape[1:] == (1,) * (values.ndim - 1):
+        values = values.reshape(-1)
+    if values.ndim != 1:
+        raise DataError(f"{file}: expected one value per sample, got shape {values.shape}")
+    return values
+
+
+def _nearest_gap(times: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Seconds from each of `at` to the nearest of the ascending `times` (inf when there are none)."""
+    if not len(times):
+        return np.full(len(at), np.inf)
+    i = np.searchsorted(times, at)
+    before = times[np.clip(i - 1, 0, len(times) - 1)]
+    after = times[np.clip(i, 0, len(times) - 1)]
+    return np.minimum(np.abs(at - before), np.abs(after - at))

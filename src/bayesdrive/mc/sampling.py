@@ -25,6 +25,7 @@ import logging
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -79,11 +80,21 @@ def resolve_precision(precision: str, device: torch.device) -> torch.dtype | Non
         raise ConfigError(f"mc.precision must be auto, fp32, bf16 or fp16, got {precision!r}")
     if device.type == "cuda":
         return torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
-    if device.type == "cpu" and torch.backends.mkldnn.is_available():
-        with contextlib.suppress(Exception):
-            if torch.ops.mkldnn._is_mkldnn_bf16_supported():
-                return torch.bfloat16
+    if device.type == "cpu" and torch.backends.mkldnn.is_available() and cpu_has_bf16_units():
+        return torch.bfloat16
     return None
+
+
+def cpu_has_bf16_units(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """AVX512-BF16 or AMX on this CPU. oneDNN also calls bf16 supported on any AVX-512 CPU (Ice Lake,
+    Skylake), where it is emulated and slower than fp32 (0.6x measured), so Linux reads the flags."""
+    try:
+        flags = set(Path(cpuinfo).read_text().split())
+    except OSError:  # not Linux: oneDNN's own answer
+        with contextlib.suppress(Exception):
+            return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+        return False
+    return bool(flags & {"avx512_bf16", "amx_bf16"})
 
 
 # ---- network layout ---------------------------------------------------------------------------------

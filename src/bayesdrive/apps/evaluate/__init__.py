@@ -31,13 +31,14 @@ from bayesdrive.apps.evaluate.draws import (
     check_frames_feed,
     checkpoint_data,
     other_logs_data,
+    sampler_settings,
 )
 from bayesdrive.apps.evaluate.intervals import frame_predictions
 from bayesdrive.apps.evaluate.novelty import alarms, checkpoint_scorer, split_columns
 from bayesdrive.apps.evaluate.outputs import write_outputs
 from bayesdrive.config import validate_evaluate
 from bayesdrive.control.humans import build_human
-from bayesdrive.data.datamodule import build_datamodule
+from bayesdrive.data.datamodule import DrivingDataModule, build_datamodule
 from bayesdrive.errors import unwrapped_input_errors
 from bayesdrive.mc.sampling import SamplerConfig
 from bayesdrive.metrics.conditions import ood_summary
@@ -53,27 +54,30 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     predictor = module.predictor_with(mc)
     own = checkpoint_data(module, cfg)
     data = own if cfg.get("data") is None else other_logs_data(module, cfg)
+    # one data module per data config, built once: every build reads its frame cache again
+    own_dm = build_datamodule(own)
+    data_dm = own_dm if data is own else build_datamodule(data)
     if data is not own:
-        check_frames_feed(build_datamodule(data), ckpt, data)
-    draw = cached_draw(predictor, ckpt, cfg, data, str(cfg.split))
+        check_frames_feed(data_dm, ckpt, data)
+    draw = cached_draw(predictor, ckpt, cfg, data, str(cfg.split), data_dm)
     grid = t_grid(cfg.mc.t_grid, int(cfg.mc.samples))
     run = module.run_config or {}
     job = job_dir_of(ckpt)
     u_human = human_commands(draw, build_human(cfg.human), int(cfg.seed))
 
     def own_test() -> Draw:
-        return cached_draw(predictor, ckpt, cfg, own, "test")
+        return cached_draw(predictor, ckpt, cfg, own, "test", own_dm)
 
     frames, conformal = frame_predictions(draw, predictor, module.calibration, cfg.conformal, ckpt)
-    predictor.novelty, novelty_fit = checkpoint_scorer(module, cfg, own)
+    predictor.novelty, novelty_fit = checkpoint_scorer(module, cfg, own_dm)
     val_var = None if module.calibration is None else module.calibration["var"]
-    frames |= split_columns(predictor, data, str(cfg.split), frames["var"], val_var)
+    frames |= split_columns(predictor, data_dm, str(cfg.split), frames["var"], val_var)
 
     def own_test_columns(test: Draw) -> dict[str, np.ndarray]:
         var = predictor.recalibration.variance(test.predictive(predictor)[1])
-        return split_columns(predictor, own, "test", var, val_var)
+        return split_columns(predictor, own_dm, "test", var, val_var)
 
-    heldout = own_heldout(own) if data is own else None
+    heldout = own_heldout(own_dm) if data is own else None
     familiar = np.zeros(len(draw.index), bool) if heldout is None else ~heldout[draw.index]
     delta = predictor.novelty.settings.delta if predictor.novelty else 0.05
     return {
@@ -84,6 +88,7 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "run_seed": run.get("seed"),
         "data": None if data is own else {"source": data["source"].get("name"), "root": data.get("root")},
         "samples_drawn": draw.passes,
+        "sampler": sampler_settings(predictor, cfg),
         "tau_inv": predictor.recalibration.tau_inv,
         "rmse_zero": rmse_zero(draw.target),
         "t": {"grid": grid, "metrics": prefix_metrics(draw, grid, predictor)},
@@ -99,11 +104,10 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     }
 
 
-def own_heldout(own: dict[str, Any]) -> np.ndarray:
-    """Per frame of the checkpoint's own data: of a condition its training held out."""
-    datamodule = build_datamodule(own)
-    frames = datamodule.load_frames()
-    return np.zeros(len(frames.labels), bool) if datamodule.heldout is None else datamodule.heldout
+def own_heldout(own: DrivingDataModule) -> np.ndarray:
+    """Per frame of the checkpoint's own data (`own`, its module): of a condition its training held out."""
+    frames = own.load_frames()
+    return np.zeros(len(frames.labels), bool) if own.heldout is None else own.heldout
 
 
 def heldout_ood(frames: dict[str, np.ndarray], heldout: np.ndarray) -> dict[str, Any] | None:

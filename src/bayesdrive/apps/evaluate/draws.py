@@ -10,8 +10,8 @@ data, split, seed and sampler settings) and later extended.
 from __future__ import annotations
 
 import hashlib
+import logging
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,18 +19,21 @@ from typing import Any
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
+from torch.utils.data import DataLoader
 
+from bayesdrive.console import progress_log
 from bayesdrive.data.cache import growing_array
-from bayesdrive.data.datamodule import build_datamodule
+from bayesdrive.data.datamodule import DrivingDataModule
 from bayesdrive.data.logsource import LogSource, decode
 from bayesdrive.data.preprocess import BadFrame
 from bayesdrive.errors import ConfigError
-from bayesdrive.mc.sampling import resolve_algorithm
+from bayesdrive.mc.sampling import resolve_algorithm, resolve_precision
 from bayesdrive.models import SteeringModule
 from bayesdrive.models.predictor import Predictor
 from bayesdrive.seeding import derived_seed
 
 SAMPLES_VERSION = 2  # 2: raw outputs per pass (was: curvature samples)
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -93,7 +96,7 @@ def other_logs_data(module: SteeringModule, cfg: DictConfig) -> dict[str, Any]:
     return data
 
 
-def check_frames_feed(datamodule: Any, ckpt: Path, data: dict[str, Any]) -> None:
+def check_frames_feed(datamodule: DrivingDataModule, ckpt: Path, data: dict[str, Any]) -> None:
     """One line naming both shapes when the logs' first frame cannot become the checkpoint's input."""
     source = datamodule.source
     if not isinstance(source, LogSource):
@@ -113,12 +116,33 @@ def check_frames_feed(datamodule: Any, ckpt: Path, data: dict[str, Any]) -> None
         ) from err
 
 
+def sampler_settings(predictor: Predictor, cfg: DictConfig) -> dict[str, Any]:
+    """The sampler that runs, `auto` resolved (bf16 on one machine is fp32 on another): the draw cache's
+    key, and each checkpoint's record, so evaluations compare across machines."""
+    device = next(predictor.net.parameters()).device
+    dtype = resolve_precision(str(cfg.mc.precision), device)
+    return {
+        "block": int(cfg.mc.block) if predictor.stochastic else 1,  # a deterministic net needs one pass
+        "chunk": int(cfg.mc.chunk),
+        "precision": {torch.bfloat16: "bf16", torch.float16: "fp16"}.get(dtype, "fp32"),  # type: ignore[arg-type]
+        "channels_last": bool(cfg.mc.channels_last),
+        # batched and factored passes round differently
+        "algorithm": resolve_algorithm(str(cfg.mc.algorithm), predictor.net),
+    }
+
+
 def draw_blocks(
-    predictor: Predictor, loader: Iterable, blocks: range, block: int, seed: int, split: str
+    predictor: Predictor, loader: DataLoader, blocks: range, block: int, seed: int, split: str
 ) -> np.ndarray:
-    """Raw outputs (len(blocks) * block, N[, values]); block b of batch i always comes from one seed."""
+    """Raw outputs (len(blocks) * block, N[, values]); block b of batch i always comes from one seed.
+
+    Logs its progress (frames done, frames/s, time left) every 10 s or tenth: a long log's draw takes hours.
+    """
     per_batch = []
-    for i, (x, _, _) in enumerate(loader):
+    what = f"MC draw of {split}, passes {blocks.start * block}-{blocks.stop * block}"
+    total = len(loader.dataset)  # type: ignore[arg-type]
+    batches = progress_log(loader, total, what, log, size=lambda batch: len(batch[0]))
+    for i, (x, _, _) in enumerate(batches):
         parts = []
         for b in blocks:
             torch.manual_seed(derived_seed(seed, "evaluate", split, i, b))
@@ -127,7 +151,7 @@ def draw_blocks(
     return np.concatenate(per_batch, axis=1)
 
 
-def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray]]:
+def split_frames(datamodule: DrivingDataModule, split: str) -> tuple[DataLoader, dict[str, np.ndarray]]:
     index = np.asarray(datamodule.dataset(split).indices)
     if not len(index):
         raise ConfigError(f"split {split!r} has no frames in this data source (split=all takes every frame)")
@@ -140,12 +164,19 @@ def split_frames(datamodule: Any, split: str) -> tuple[Any, dict[str, np.ndarray
     }
 
 
-def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[str, Any], split: str) -> Draw:
-    """The first `mc.samples` passes of the checkpoint on `split` of `data`, from the cache if it has them."""
-    datamodule = build_datamodule(data)
+def cached_draw(
+    predictor: Predictor,
+    ckpt: Path,
+    cfg: DictConfig,
+    data: dict[str, Any],
+    split: str,
+    datamodule: DrivingDataModule,
+) -> Draw:
+    """The first `mc.samples` passes of the checkpoint on `split` of `data` (its module: `datamodule`),
+    from the cache if it has them."""
     loader, frames = split_frames(datamodule, split)
-    # a deterministic net needs one pass
-    block, wanted = (int(cfg.mc.block), int(cfg.mc.samples)) if predictor.stochastic else (1, 1)
+    sampler = sampler_settings(predictor, cfg)
+    block, wanted = sampler["block"], (int(cfg.mc.samples) if predictor.stochastic else 1)
     n_blocks = math.ceil(wanted / block)
     spec = {
         "version": SAMPLES_VERSION,
@@ -153,12 +184,7 @@ def cached_draw(predictor: Predictor, ckpt: Path, cfg: DictConfig, data: dict[st
         "data": {k: v for k, v in data.items() if k != "cache_dir"},
         "split": split,
         "seed": int(cfg.seed),
-        "block": block,
-        "chunk": int(cfg.mc.chunk),
-        "precision": str(cfg.mc.precision),
-        "channels_last": bool(cfg.mc.channels_last),
-        # the algorithm that runs (auto resolved): batched and factored passes round differently
-        "algorithm": resolve_algorithm(str(cfg.mc.algorithm), predictor.net),
+        **sampler,
     }
 
     def complete(cached: np.ndarray | None) -> np.ndarray:

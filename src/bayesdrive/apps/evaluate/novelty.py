@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from bayesdrive.data.datamodule import build_datamodule
+from bayesdrive.data.datamodule import DrivingDataModule
 from bayesdrive.metrics.conditions import alarm_summary
 from bayesdrive.models import SteeringModule
 from bayesdrive.models.predictor import Predictor
@@ -19,19 +19,18 @@ log = logging.getLogger(__name__)
 
 
 def checkpoint_scorer(
-    module: SteeringModule, cfg: DictConfig, own: dict[str, Any]
+    module: SteeringModule, cfg: DictConfig, own: DrivingDataModule
 ) -> tuple[NoveltyScorer | None, dict[str, Any] | None]:
-    """The checkpoint's scorer; for one saved without, fitted on its training and validation frames with
-    `cfg.novelty` (not written back). (None, None) with novelty=none."""
+    """The checkpoint's scorer; for one saved without, fitted on the training and validation frames of
+    `own` (its own data's module) with `cfg.novelty` (not written back). (None, None) with novelty=none."""
     settings: NoveltyConfig = OmegaConf.to_object(cfg.novelty)  # type: ignore[assignment]
     if not settings.enabled:
         return None, None
     if module.novelty is not None:
         return module.novelty, {"fitted": "checkpoint"}
     check_layers(module.net, settings.layers)
-    datamodule = build_datamodule(own)
-    train, _ = loader_features(module.net, datamodule.eval_dataloader("train"), settings.layers)
-    val, _ = loader_features(module.net, datamodule.eval_dataloader("val"), settings.layers)
+    train, _ = loader_features(module.net, own.eval_dataloader("train"), settings.layers)
+    val, _ = loader_features(module.net, own.eval_dataloader("val"), settings.layers)
     scorer, fit = fit_novelty(settings, train, val, int(module.run_config.get("seed", 0)))  # type: ignore[union-attr]
     log.info(
         "novelty: the checkpoint holds no scorer; fitted one on its %d training frames", fit["train_frames"]
@@ -40,14 +39,17 @@ def checkpoint_scorer(
 
 
 def split_columns(
-    predictor: Predictor, data: dict[str, Any], split: str, var: np.ndarray, val_var: np.ndarray | None
+    predictor: Predictor,
+    datamodule: DrivingDataModule,
+    split: str,
+    var: np.ndarray,
+    val_var: np.ndarray | None,
 ) -> dict[str, np.ndarray]:
     """`novelty_*` columns of the split's frames in the draw's order (`split_frames`' loader order)."""
     scorer = predictor.novelty
     if scorer is None:
         return {}
-    loader = build_datamodule(data).eval_dataloader(split)
-    features, _ = loader_features(predictor.net, loader, scorer.settings.layers)
+    features, _ = loader_features(predictor.net, datamodule.eval_dataloader(split), scorer.settings.layers)
     columns = scorer.columns(features)
     return columns | ({} if val_var is None else variance_columns(val_var, var))
 
