@@ -20,7 +20,8 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from bayesdrive.analysis.compare import METRICS, compare
+from bayesdrive.analysis.compare import compare
+from bayesdrive.metrics.registry import COMPARE
 
 SHAPES = {
     "paper": ({"dropout": ["spatial", "element"]}, 10),
@@ -48,7 +49,7 @@ def plant(root: Path, factors: dict[str, list[str]], seeds: int, rng: np.random.
             (folder / ".hydra" / "overrides.yaml").write_text(json.dumps(overrides))
             (folder / ".hydra" / "config.yaml").write_text(json.dumps({"task_name": "train", "seed": seed}))
             record: dict = {"status": "completed", "seed": seed, "config_hash": "planted"}
-            for metric in METRICS:
+            for metric in COMPARE:
                 *path, key = metric.split("/")
                 node = record
                 for part in path:

@@ -145,7 +145,7 @@ def test_report_folder_has_tables_figures_stamp_and_html(
     out = tmp_path / "sweep" / "report"
     assert main(["compare", str(tmp_path / "sweep")]) == 0
     printed = capsys.readouterr().out
-    assert "Compared 4 jobs" in printed and "2 group(s) over dropout" in printed
+    assert printed.startswith("Compared 4 jobs") and "in 2 groups over dropout" in printed
     figures = {p.name for p in (out / "figures").iterdir()}
     assert {
         "loss_curves.png",

@@ -5,7 +5,7 @@ import pytest
 
 from bayesdrive.analysis.claims import Claim
 from bayesdrive.metrics import convergence_summary, split_metrics
-from bayesdrive.metrics.registry import COMPARE, METRICS, SUMMARY, _view, metric
+from bayesdrive.metrics.registry import COMPARE, METRICS, SUMMARY, _view, label, metric, unit
 
 
 def test_every_reported_metric_is_registered_with_a_direction() -> None:
@@ -18,8 +18,22 @@ def test_every_reported_metric_is_registered_with_a_direction() -> None:
     assert all(METRICS[k].better in ("lower", "higher", "nominal") for k in METRICS)
 
 
+def test_every_metric_has_a_label_of_its_own() -> None:
+    labels = [m.label for m in METRICS.values()]
+    assert all(labels) and len(set(labels)) == len(labels)
+
+
+def test_a_key_is_shown_by_its_split_label_and_unit() -> None:
+    assert label("test/rmse") == "test RMSE (1/m)" and label("val/rmse", with_unit=False) == "validation RMSE"
+    assert label("convergence/epochs_to_converge") == "epochs to converge (epochs)"
+    assert label("ood/auroc_gmm") == "OOD AUROC of the GMM density"
+    assert label("test/var_ratio") == "test/var_ratio"  # not registered: the key as given
+    assert unit("scarcity/test/density_spearman") == "" and unit("test/mue") == "m"
+
+
 def test_views_resolve_prefixed_keys_and_reject_unknown_names() -> None:
-    assert metric("scarcity/test/density_spearman").better == "higher"
+    # rho(variance, training-label density) < 0: more variance where labels are scarce, as the claim says
+    assert metric("scarcity/test/density_spearman").better == "lower"
     assert SUMMARY[0] == "rmse" and "test/rmse" in COMPARE
     with pytest.raises(KeyError):
         _view("test/no_such_metric")

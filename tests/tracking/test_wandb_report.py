@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -57,6 +58,12 @@ def test_a_column_mixing_numbers_and_placeholders_stays_text() -> None:
     assert rows == [["rmse", "-", 3], ["nll", "0.25", 3]]  # one type per column, as a wandb Table needs
 
 
+def test_an_escaped_pipe_is_text_not_a_border() -> None:
+    text = "| metric | n |\n|---|---|\n| test Spearman of \\|error\\| and sigma | 3 |\n| rmse | |\n"
+    (columns, rows), *_ = markdown_tables(text)
+    assert rows == [["test Spearman of |error| and sigma", "3"], ["rmse", ""]]
+
+
 def test_report_is_logged_as_an_analysis_run(report_dir: Path, monkeypatch, tmp_path: Path) -> None:
     monkeypatch.setenv("WANDB_MODE", "offline")
     for var in ("WANDB_CACHE_DIR", "WANDB_DATA_DIR", "WANDB_CONFIG_DIR"):
@@ -82,26 +89,63 @@ def test_missing_report_folder_is_named(tmp_path: Path) -> None:
         log_report(tmp_path / "nowhere", group="g")
 
 
-def test_report_spec_targets_the_group() -> None:
+def test_report_spec_reads_in_the_report_order_and_targets_the_group() -> None:
+    """The claims first (the analysis run's table), then the figures the verdicts rest on, then the rest."""
     spec = report_spec("bayesdrive", "lab", "train-2026-12-14_19-00-00", splits=("val",))
     assert spec["title"] == "bayesdrive: train-2026-12-14_19-00-00"
-    headings = [s["heading"] for s in spec["sections"]]
-    assert headings == ["Loss curves", "Metrics", "Uncertainty figures", "Predictions", "Comparison"]
-    metrics = spec["sections"][1]["panels"]
-    assert [p["metrics"] for p in metrics][:2] == [["val/rmse"], ["val/nll"]]
-    media = spec["sections"][2]["panels"][0]["keys"]
-    assert media == [
-        f"val/figures/{f}" for f in ("prediction_bands", "variance", "reliability", "sparsification")
+    sections = {s["heading"]: s for s in spec["sections"]}
+    assert list(sections) == [
+        "Claims",
+        "Loss curves",
+        "Variance against the label",
+        "Metrics",
+        "Uncertainty figures",
+        "Predictions",
+        "Comparison",
     ]
-    assert spec["sections"][3]["panels"] == [
+    assert sections["Claims"]["panels"] == [
+        {"type": "table", "title": "claims and verdicts", "key": "tables/claims"}
+    ]
+    metrics = sections["Metrics"]["panels"]
+    assert [(p["title"], p["metrics"]) for p in metrics][:2] == [
+        ("validation RMSE (1/m)", ["val/rmse"]),
+        ("validation NLL", ["val/nll"]),
+    ]
+    assert sections["Variance against the label"]["panels"][0]["keys"] == ["val/figures/variance"]
+    media = sections["Uncertainty figures"]["panels"][0]["keys"]
+    assert media == [f"val/figures/{f}" for f in ("prediction_bands", "reliability", "sparsification")]
+    assert sections["Predictions"]["panels"] == [
         {"type": "table", "title": "val predictions", "key": "val/predictions"}
     ]
-    runs, analysis = spec["sections"][0]["runset"], spec["sections"][4]["runset"]
+    runs, analysis = sections["Loss curves"]["runset"], sections["Claims"]["runset"]
     assert (
         "Group == 'train-2026-12-14_19-00-00'" in runs["filters"]
         and "JobType != 'analysis'" in runs["filters"]
     )
     assert "JobType == 'analysis'" in analysis["filters"]
+    assert sections["Comparison"]["runset"] == analysis
+
+
+def test_the_claims_table_of_a_comparison_folder_is_the_reports_first_table(tmp_path: Path) -> None:
+    """What the Claims section shows: the report folder's claims.md, logged as `tables/claims`."""
+    from bayesdrive.analysis.__main__ import main as analysis_main
+    from bayesdrive.tracking.report import CLAIMS_TABLE, report_payload
+
+    for num, (kind, seed, rmse) in enumerate(
+        [("spatial", 0, 1.0), ("spatial", 1, 1.1), ("element", 0, 2.0), ("element", 1, 2.2)]
+    ):
+        job = tmp_path / str(num)
+        (job / ".hydra").mkdir(parents=True)
+        (job / ".hydra" / "overrides.yaml").write_text(f"- dropout={kind}\n- seed={seed}\n")
+        (job / ".hydra" / "config.yaml").write_text("task_name: train\n")
+        record = {"status": "completed", "seed": seed, "config_hash": "h", "test": {"rmse": rmse}}
+        (job / "metrics.json").write_text(json.dumps(record))
+    assert analysis_main(["compare", str(tmp_path), "--metrics", "test/rmse"]) == 0
+    table = report_payload(tmp_path / "report")[CLAIMS_TABLE]
+    (first, _), *_ = markdown_tables((tmp_path / "report" / "report.md").read_text())
+    assert table.columns == first and first[0] == "claim" and first[-1] == "verdict"
+    claims = [row[0] for row in table.data]
+    assert "spatial dropout steers more accurately (test RMSE, 1/m, lower is better)" in claims
 
 
 def test_report_builds_with_wandb_workspaces() -> None:
@@ -115,10 +159,14 @@ def test_report_builds_with_wandb_workspaces() -> None:
     assert isinstance(report, wr.Report) and (report.project, report.entity) == ("bayesdrive", "lab")
     grids = [b for b in report.blocks if isinstance(b, wr.PanelGrid)]
     assert len(grids) == len(spec["sections"])
-    assert [type(p).__name__ for p in grids[0].panels] == ["LinePlot", "LinePlot"]
-    assert sum(isinstance(p, wr.BarPlot) for p in grids[1].panels) == 14
-    assert grids[2].panels[0].media_keys[0] == "val/figures/prediction_bands"
-    assert grids[3].panels[1].table_name == "test/predictions"
+    headings = [b.text for b in report.blocks if isinstance(b, wr.H2)]
+    assert headings[:2] == ["Claims", "Loss curves"]
+    assert grids[0].panels[0].table_name == "tables/claims"
+    assert [type(p).__name__ for p in grids[1].panels] == ["LinePlot", "LinePlot"]
+    assert grids[2].panels[0].media_keys == ["val/figures/variance"]
+    assert sum(isinstance(p, wr.BarPlot) for p in grids[3].panels) == 14
+    assert grids[4].panels[0].media_keys[0] == "val/figures/prediction_bands"
+    assert grids[5].panels[1].table_name == "test/predictions"
     # The run-set filters are valid W&B filter expressions that select on the group.
-    parsed = expr.expr_to_filters(grids[0].runsets[0].filters)
+    parsed = expr.expr_to_filters(grids[1].runsets[0].filters)
     assert "g1" in str(parsed) and "group" in str(parsed).lower()

@@ -10,7 +10,7 @@ from pathlib import Path
 from bayesdrive.analysis.claims import PAPER_CLAIMS, load_claims
 from bayesdrive.analysis.compare import compare
 from bayesdrive.analysis.ensemble import ensembles
-from bayesdrive.analysis.report import summary_paragraph, write_report
+from bayesdrive.analysis.report import console_summary, write_report
 from bayesdrive.errors import InputError
 from bayesdrive.metrics.registry import COMPARE
 
@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     report = write_report(comparison, args.out or args.dirs[0] / "report")
-    print(summary_paragraph(comparison))
+    print(console_summary(comparison))
     print(f"report: {report} and {report.with_suffix('.html')}")
     if args.wandb:
         from bayesdrive.tracking import log_report, sweep_group

@@ -38,6 +38,9 @@ class Claim:
     b: dict[str, str] = field(default_factory=dict)
     reference: float | None = None  # a one-sample claim: each group of `a` against this value
     beside: str | None = None  # a second metric reported beside the verdict, e.g. another form of it
+    short: str = ""  # the claim in a few words, for the claims table; empty: the text
+    paper: str = ""  # the paper's own numbers, shown beside ours, e.g. "1.74 vs 2.67"
+    paper_note: str = ""  # how the paper's numbers relate to ours (units, definition)
 
     def __post_init__(self) -> None:
         if not self.better and self.metric.rsplit("/", 1)[-1] in METRICS:
@@ -46,6 +49,8 @@ class Claim:
             raise ConfigError(f"claim {self.text!r}: better must be lower or higher, got {self.better!r}")
         if self.reference is not None and self.b:
             raise ConfigError(f"claim {self.text!r}: a claim against a reference value has no side b")
+        if not self.short:
+            object.__setattr__(self, "short", self.text)
 
 
 SPATIAL, ELEMENT = {"dropout": "spatial"}, {"dropout": "element"}
@@ -56,6 +61,7 @@ PAPER_CLAIMS = (
         "lower",
         SPATIAL,
         ELEMENT,
+        short="spatial dropout converges faster",
     ),
     Claim(
         "spatial dropout converges faster (smaller area under the validation-loss curve)",
@@ -63,6 +69,7 @@ PAPER_CLAIMS = (
         "lower",
         SPATIAL,
         ELEMENT,
+        short="spatial dropout converges faster",
     ),
     Claim(
         "spatial dropout reaches a lower validation loss",
@@ -70,8 +77,16 @@ PAPER_CLAIMS = (
         "lower",
         SPATIAL,
         ELEMENT,
+        short="spatial dropout reaches a lower validation loss",
     ),
-    Claim("spatial dropout steers more accurately (test RMSE)", "test/rmse", "lower", SPATIAL, ELEMENT),
+    Claim(
+        "spatial dropout steers more accurately (test RMSE)",
+        "test/rmse",
+        "lower",
+        SPATIAL,
+        ELEMENT,
+        short="spatial dropout steers more accurately",
+    ),
     Claim(
         "spatial dropout has a lower mean uncertainty error |y - E[y|x]| / Var[y|x] (paper: 1.74 vs 2.67), "
         "judged on its robust form, the median over frames (test/mue_median); the paper's mean over frames "
@@ -81,6 +96,9 @@ PAPER_CLAIMS = (
         SPATIAL,
         ELEMENT,
         beside="test/mue",
+        short="spatial dropout has a lower uncertainty error",
+        paper="1.74 vs 2.67",
+        paper_note="its mean over frames, on its own data and in its units: compare the direction",
     ),
     Claim(
         "spatial dropout's uncertainty is better calibrated (test calibration error)",
@@ -88,6 +106,7 @@ PAPER_CLAIMS = (
         "lower",
         SPATIAL,
         ELEMENT,
+        short="spatial dropout's uncertainty is better calibrated",
     ),
     Claim(
         "spatial dropout's uncertainty ranks the errors better (test Spearman)",
@@ -95,6 +114,7 @@ PAPER_CLAIMS = (
         "higher",
         SPATIAL,
         ELEMENT,
+        short="spatial dropout's uncertainty ranks the errors better",
     ),
     Claim(
         "uncertainty grows where training data is scarce: the test variance falls with the training-label "
@@ -102,6 +122,7 @@ PAPER_CLAIMS = (
         "scarcity/test/density_spearman",
         "lower",
         reference=0.0,
+        short="uncertainty grows where training labels are scarce",
     ),
     Claim(
         "uncertainty grows where training data is scarce: the variance flags the frames of held-out "
@@ -109,6 +130,7 @@ PAPER_CLAIMS = (
         "ood/auroc_var",
         "higher",
         reference=0.5,
+        short="the variance flags held-out conditions",
     ),
     Claim(
         "a distance-aware novelty score flags the frames of held-out conditions where the variance does "
@@ -116,13 +138,14 @@ PAPER_CLAIMS = (
         "ood/auroc_gmm",
         "higher",
         reference=0.5,
+        short="the feature density flags held-out conditions",
     ),
 )
 
 
 def load_claims(path: str | Path) -> tuple[Claim, ...]:
     """Claims from a YAML list of {text, metric, better, a: {factor: value}, b: {...}} (or, instead of b,
-    `reference: <value>`; optional `beside: <metric>`)."""
+    `reference: <value>`; optional `beside: <metric>`, `short: <a few words>`, `paper: <its numbers>`)."""
     try:
         items = yaml.safe_load(Path(path).read_text()) or []
         return tuple(

@@ -50,6 +50,7 @@ class Comparison:
     verdicts: list[dict[str, Any]]
     evaluations: list[dict[str, Any]] = field(default_factory=list)
     sweeps: list[dict[str, Any]] = field(default_factory=list)  # planned and finished jobs per sweep dir
+    claims: list[Claim] = field(default_factory=list)  # the claims the verdicts judge
 
     @property
     def excluded(self) -> list[Job]:
@@ -148,6 +149,7 @@ def compare(
         verdicts=verdicts(claims, factors, summary, tests),
         evaluations=load_evaluations(dirs),
         sweeps=sweep_progress(dirs, jobs),
+        claims=list(claims),
     )
 
 

@@ -1,8 +1,9 @@
 """Jobs of one or more sweep folders: their records, swept factors and groups of seeds.
 
 A job is a folder with `.hydra/overrides.yaml`; its record is `metrics.json` (a job killed before it
-wrote one is `missing`). The swept factors are the override keys whose values differ between jobs,
-except the seed: a group is one combination of them, its members the seeds.
+wrote one is `missing`; one the sweep's `progress.json` has running is `running`). The swept factors are
+the override keys whose values differ between jobs, except the seed: a group is one combination of them,
+its members the seeds.
 """
 
 from __future__ import annotations
@@ -18,12 +19,13 @@ import yaml
 from omegaconf import OmegaConf
 
 from bayesdrive.errors import ConfigError
-from bayesdrive.progress import planned_jobs, read_progress
+from bayesdrive.progress import RUNNING, planned_jobs, read_progress
 from bayesdrive.records import UNHASHED_KEYS
 
 NOT_A_FACTOR = ("seed",)
 DEFAULT = "(default)"
 ASSEMBLED = ("ensemble", "seeds")  # the override of an ensemble assembled from a sweep's seeds (ensemble.py)
+INTERRUPTED = "interrupted"
 
 
 @dataclass
@@ -32,6 +34,7 @@ class Job:
     record: dict[str, Any]
     overrides: dict[str, str]
     factors: dict[str, str] = field(default_factory=dict)
+    recorded: bool = True  # it wrote metrics.json (a running or killed job has not)
 
     @property
     def status(self) -> str:
@@ -65,7 +68,9 @@ def parse_overrides(lines: Iterable[str]) -> dict[str, str]:
     return out
 
 
-def load_job(folder: Path) -> Job:
+def load_job(folder: Path, state: str | None = None) -> Job:
+    """`state`: what the sweep's progress.json says of the job; it names a job without a record, which is
+    running (or was interrupted before it wrote one) rather than lost."""
     with open(folder / ".hydra" / "overrides.yaml") as f:
         overrides = parse_overrides(yaml.safe_load(f) or [])
     record_path = folder / "metrics.json"
@@ -74,20 +79,37 @@ def load_job(folder: Path) -> Job:
             record = json.loads(record_path.read_text())
         except json.JSONDecodeError as err:
             record = {"status": "failed", "error": f"unreadable metrics.json: {err}"}
+        return Job(folder.resolve(), record, overrides)
+    if state in (RUNNING, INTERRUPTED):
+        record = {"status": state, "error": f"no metrics.json; the sweep's progress.json has it {state}"}
     else:
         record = {"status": "missing", "error": "no metrics.json (the job was killed or is still running)"}
-    return Job(folder.resolve(), record, overrides)
+    return Job(folder.resolve(), record, overrides, recorded=False)
+
+
+def progress_states(sweep_dir: Path) -> dict[str, str]:
+    """Job number -> status in the sweep's progress.json; `running` only while the sweep has not ended
+    (a job still running in a finished sweep's file was killed)."""
+    progress = read_progress(sweep_dir) or {}
+    states = dict(progress.get("jobs") or {})
+    return {k: v for k, v in states.items() if v != RUNNING or not progress.get("finished")}
 
 
 def load_jobs(folders: Sequence[str | Path]) -> list[Job]:
-    """Every training job under the folders (recursively), in job-number order, factors filled in."""
+    """Every training job under the folders (recursively), in job-number order, factors filled in. A job
+    folder is named by its number in its sweep folder (hydra.sweep.subdir), as progress.json names it."""
     jobs = []
     for folder in folders:
         folder = Path(folder)
         if not folder.is_dir():
             raise ConfigError(f"sweep dir {folder} does not exist")
         found = [p.parent.parent for p in folder.rglob(".hydra/overrides.yaml")]
-        jobs += [load_job(p) for p in sorted(found, key=_natural) if _is_training_job(p)]
+        states = {d: progress_states(d) for d in {p.parent for p in found}}
+        jobs += [
+            load_job(p, states[p.parent].get(p.name))
+            for p in sorted(found, key=_natural)
+            if _is_training_job(p)
+        ]
     if not jobs:
         raise ConfigError(
             f"no training jobs (folders with .hydra/overrides.yaml) under {', '.join(map(str, folders))}"
@@ -179,9 +201,12 @@ def check_one_setting(grouped: dict[str, list[Job]]) -> None:
 
 
 def sweep_progress(folders: Sequence[str | Path], jobs: Sequence[Job]) -> list[dict[str, Any]]:
-    """Per training sweep folder (one with `multirun.yaml`): jobs planned, finished, started without a
-    record (running, or killed), not started. The plan comes from the sweep's `progress.json`, else from
-    its `multirun.yaml`; `ended` is whether the sweep's process said it was done (None: no progress.json).
+    """Per training sweep folder (one with `multirun.yaml`): jobs planned, finished, interrupted (told
+    to stop), started without a record (running, or killed), not started. The plan comes from the
+    sweep's `progress.json`, else from its `multirun.yaml`; `ended` is whether the sweep's process said
+    it was done (None: no progress.json), `stopped` its progress.json's record of a signal that stopped
+    it (with the command that resumes it).
+    `pending`: the jobs still to come while it runs, `running` of them started.
     """
     out = []
     for folder in folders:
@@ -193,16 +218,26 @@ def sweep_progress(folders: Sequence[str | Path], jobs: Sequence[Job]) -> list[d
             progress = read_progress(sweep_dir)
             planned = (progress or {}).get("planned") or planned_jobs(config)  # type: ignore[arg-type]
             members = [j for j in jobs if sweep_dir in j.path.parents and not j.assembled]
-            finished = sum(j.status != "missing" for j in members)
+            interrupted = sum(j.status == INTERRUPTED for j in members)
+            finished = sum(j.recorded for j in members) - interrupted
+            not_started = None if planned is None else max(planned - len(members), 0)
+            ended = None if progress is None else bool(progress.get("finished"))
+            stopped = (progress or {}).get("stopped") if not ended else None
+            running = sum(j.status == RUNNING for j in members)
+            going = ended is False and not stopped
             out.append(
                 {
                     "dir": str(sweep_dir),
                     "planned": planned,
                     "finished": finished,
-                    "without_record": len(members) - finished,
-                    "not_started": None if planned is None else max(planned - len(members), 0),
+                    "interrupted": interrupted,
+                    "without_record": len(members) - finished - interrupted,
+                    "not_started": not_started,
                     "missing": None if planned is None else max(planned - finished, 0),
-                    "ended": None if progress is None else bool(progress.get("finished")),
+                    "ended": ended,
+                    "stopped": stopped,
+                    "running": running,
+                    "pending": running + (not_started or 0) if going else 0,
                 }
             )
     return out

@@ -1,6 +1,7 @@
 """Which figures a comparison gets, drawn from its jobs' records, predictions and evaluations.
 
 Returns (file name, caption) per figure written; figures whose inputs the sweep lacks are skipped.
+`verdict_figures` picks the few the verdicts rest on, which the report shows first.
 """
 
 from __future__ import annotations
@@ -15,11 +16,15 @@ from matplotlib.figure import Figure
 from bayesdrive import figures
 from bayesdrive.analysis.compare import Comparison
 from bayesdrive.analysis.jobs import Job
-from bayesdrive.metrics.registry import HEATMAP
+from bayesdrive.metrics.registry import HEATMAP, label
 
 MAX_GROUPS = 10  # overlay at most this many groups in one figure
 KEEP_CONV, KEEP_FC = "dropout.keep_prob.conv", "dropout.keep_prob.fc"
 SPLIT = "test"
+# The figures the verdicts rest on, by file-name prefix, and how many of each the first screen shows: the
+# loss curves (convergence, against predict-zero), variance against the label histogram (scarcity), and
+# the novelty and conformal figures of sweeps that have them.
+VERDICT_FIGURES = {"loss_curves": 1, "variance_": 2, "novelty": 1, "conformal": 1}
 
 
 def _slug(text: str) -> str:
@@ -134,7 +139,7 @@ def evaluation_figures(comp: Comparison, w: _Writer) -> None:
         "kappa": "(g) Blended command {} against kappa, simulated human (kappa = 0 is off the log axis).",
     }
     for (curve, name), fig in figures.evaluation_curves(evaluation_groups(comp)).items():
-        w.save(fig, f"{curve}_curve_{name}.png", captions[curve].format(name))
+        w.save(fig, f"{curve}_curve_{name}.png", captions[curve].format(label(name)))
 
 
 def heatmap_figures(comp: Comparison, w: _Writer) -> None:
@@ -153,11 +158,11 @@ def heatmap_figures(comp: Comparison, w: _Writer) -> None:
             for g in members:
                 f = comp.factors[g]
                 grid[rows.index(f[KEEP_CONV]), cols.index(f[KEEP_FC])] = comp.summary[(g, metric)]["mean"]
-            title = f"{metric} {rest}".strip()
+            title = f"{label(metric)} {rest}".strip()
             w.save(
                 figures.heatmap(grid, rows, cols, "keep_prob.conv", "keep_prob.fc", title=title),
                 f"heatmap_{_slug(metric)}_{_slug(rest or 'all')}.png",
-                f"(h) Mean {metric} over the keep-probability grid{f' ({rest})' if rest else ''}.",
+                f"(h) Mean {label(metric)} over the keep-probability grid{f' ({rest})' if rest else ''}.",
             )
 
 
@@ -168,3 +173,13 @@ def draw_all(comp: Comparison, out: Path) -> list[tuple[str, str]]:
         for draw in (loss_figure, prediction_figures, curve_figures, evaluation_figures, heatmap_figures):
             draw(comp, w)
     return w.written
+
+
+def verdict_figures(written: list[tuple[str, str]]) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
+    """(the figures the verdicts rest on, in VERDICT_FIGURES order; every other figure, as drawn)."""
+    first = [
+        f
+        for prefix, most in VERDICT_FIGURES.items()
+        for f in [f for f in written if f[0].startswith(prefix)][:most]
+    ]
+    return first, [f for f in written if f not in first]

@@ -2,7 +2,9 @@
 
 `log_report` works offline (the run is written inside the report folder, for `wandb sync`). The W&B
 Report is built from `report_spec`, plain data that is tested without a network; turning it into a
-saved report needs the optional `wandb-workspaces` package and an online W&B.
+saved report needs the optional `wandb-workspaces` package and an online W&B. It reads in the order of
+the comparison's report.html: the claims and their verdicts, the figures they rest on (loss curves,
+variance against the label), then the evidence.
 """
 
 from __future__ import annotations
@@ -10,16 +12,19 @@ from __future__ import annotations
 import csv
 import logging
 import os
+import re
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from bayesdrive.metrics.registry import REPORT
+from bayesdrive.metrics.registry import REPORT, label
 from bayesdrive.tracking.wandb_logger import resolve_mode
 
 log = logging.getLogger(__name__)
 
 FIGURES = ("prediction_bands", "variance", "reliability", "sparsification")
+VERDICT_FIGURES = ("variance",)  # a run's figures the verdicts rest on, shown before the rest
+CLAIMS_TABLE = "tables/claims"  # the analysis run's claims table (the report folder's claims.md)
 
 
 def _number(text: str) -> Any:
@@ -46,9 +51,17 @@ def markdown_tables(text: str) -> Iterator[tuple[list[str], list[list[Any]]]]:
             block.append(line.strip())
             continue
         if len(block) >= 2 and set(block[1].replace("|", "").strip()) <= set("-: "):
-            cells = [[c.strip() for c in row.strip("|").split("|")] for row in block]
+            cells = [_cells(row) for row in block]
             yield cells[0], _parsed(cells[2:])
         block = []
+
+
+def _cells(row: str) -> list[str]:
+    """The cells of a pipe-table row; an escaped pipe (`\\|`, as in "|error|") is text, not a border."""
+    parts = re.split(r"(?<!\\)\|", row.strip())[1:]  # the row starts with a border
+    if parts and not parts[-1].strip():
+        parts = parts[:-1]  # and mostly ends with one
+    return [c.strip().replace("\\|", "|") for c in parts]
 
 
 def _parsed(rows: list[list[str]]) -> list[list[Any]]:
@@ -158,32 +171,54 @@ def report_spec(
     figures: Sequence[str] = FIGURES,
     title: str | None = None,
 ) -> dict[str, Any]:
-    """The W&B Report of one sweep group as plain data: run set, then sections of panels."""
+    """The W&B Report of one sweep group as plain data: run sets, then sections of panels, headline first."""
     runs = {
         "name": group,
         "filters": f"Group == '{group}' and JobType != 'analysis'",
         "groupby": ["config.dropout.kind"],
     }
     analysis = {"name": f"{group} comparison", "filters": f"Group == '{group}' and JobType == 'analysis'"}
+    first, rest = (
+        [f for f in figures if f in VERDICT_FIGURES],
+        [f for f in figures if f not in VERDICT_FIGURES],
+    )
     return {
         "project": project,
         "entity": entity,
         "title": (title or f"bayesdrive: {group}")[:128],
-        "description": f"Runs of group {group} by dropout kind (mean and standard error over seeds).",
+        "description": f"Runs of group {group} by dropout kind (mean and standard error over seeds): the "
+        "claims and their verdicts first, then the figures they rest on, then the evidence.",
         "sections": [
+            {
+                "heading": "Claims",
+                "runset": analysis,
+                "panels": [{"type": "table", "title": "claims and verdicts", "key": CLAIMS_TABLE}],
+            },
             {
                 "heading": "Loss curves",
                 "runset": runs,
                 "panels": [
-                    {"type": "line", "title": key, "x": "epoch", "y": [key]}
-                    for key in ("train/loss_epoch", "val/loss")
+                    {"type": "line", "title": name, "x": "epoch", "y": [key]}
+                    for key, name in (("train/loss_epoch", "train loss"), ("val/loss", "validation loss"))
+                ],
+            },
+            {
+                "heading": "Variance against the label",
+                "runset": runs,
+                "panels": [
+                    {
+                        "type": "media",
+                        "title": f"{split} variance",
+                        "keys": [f"{split}/figures/{f}" for f in first],
+                    }
+                    for split in splits
                 ],
             },
             {
                 "heading": "Metrics",
                 "runset": runs,
                 "panels": [
-                    {"type": "bar", "title": f"{split}/{m}", "metrics": [f"{split}/{m}"]}
+                    {"type": "bar", "title": label(f"{split}/{m}"), "metrics": [f"{split}/{m}"]}
                     for split in splits
                     for m in metrics
                 ],
@@ -195,7 +230,7 @@ def report_spec(
                     {
                         "type": "media",
                         "title": f"{split} figures",
-                        "keys": [f"{split}/figures/{f}" for f in figures],
+                        "keys": [f"{split}/figures/{f}" for f in rest],
                     }
                     for split in splits
                 ],
