@@ -5,6 +5,7 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
+from bayesdrive import stopping
 from bayesdrive.apps.drive import drive
 from bayesdrive.config import exit_on_renamed
 from bayesdrive.console import quiet_dependencies
@@ -15,6 +16,7 @@ quiet_dependencies()
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="drive")
 def main(cfg: DictConfig) -> None:
+    stopping.install()
     try:
         drive(cfg)
     except InputError as err:
@@ -23,4 +25,4 @@ def main(cfg: DictConfig) -> None:
 
 if __name__ == "__main__":
     exit_on_renamed(sys.argv[1:])
-    main()
+    stopping.run_app(main, "drive.py")

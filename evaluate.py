@@ -9,6 +9,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from bayesdrive import stopping
 from bayesdrive.apps.evaluate import evaluate, write_outputs
 from bayesdrive.config import exit_on_renamed
 from bayesdrive.console import quiet_dependencies
@@ -19,11 +20,14 @@ quiet_dependencies()
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
 def main(cfg: DictConfig) -> float | None:
+    stopping.install()
+    out = Path(cfg.paths.output_dir)
     try:
-        record = evaluate(cfg)
+        with stopping.recording(cfg, out / "evaluation.json", "evaluate.py"):
+            record = evaluate(cfg)
+            write_outputs(record, out)
     except InputError as err:
         sys.exit(f"error: {err}")
-    write_outputs(record, Path(cfg.paths.output_dir))
     rmse = [c["t"]["metrics"]["rmse"][-1] for c in record["checkpoints"]]
     ood = [c["ood"] for c in record["checkpoints"] if c["ood"] and c["ood"]["auroc_var"] is not None]
     scores = [k.removeprefix("auroc_") for k in (ood[0] if ood else {}) if k.startswith("auroc_")]
@@ -39,4 +43,4 @@ def main(cfg: DictConfig) -> float | None:
 
 if __name__ == "__main__":
     exit_on_renamed(sys.argv[1:])
-    main()
+    stopping.run_app(main, "evaluate.py")

@@ -10,6 +10,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
+from bayesdrive import stopping
 from bayesdrive.apps.train import metric_value, train
 from bayesdrive.config import exit_on_renamed
 from bayesdrive.console import quiet_dependencies
@@ -22,6 +23,7 @@ quiet_dependencies()
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def main(cfg: DictConfig) -> float | None:
     quiet_dependencies()  # again: launcher worker processes (joblib, submitit) receive main, not this module
+    stopping.install()  # again: submitit sets its own handlers before it calls main
     if os.environ.get("OMP_NUM_THREADS"):  # hydra/launcher=joblib: loky sets it to cores // n_jobs per job
         torch.set_num_threads(int(os.environ["OMP_NUM_THREADS"]))
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
@@ -44,4 +46,4 @@ def main(cfg: DictConfig) -> float | None:
 if __name__ == "__main__":
     remember_entry(__file__)  # DDP child ranks re-run this app (bayesdrive.distributed)
     exit_on_renamed(sys.argv[1:])
-    main()
+    stopping.run_app(main, "train.py")

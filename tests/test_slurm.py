@@ -123,13 +123,43 @@ def test_signalled_job_is_checkpointed_requeued_and_ends_as_an_uninterrupted_one
     assert resumed["val"] == reference["val"] and resumed["test"] == reference["test"]
 
 
-def _final_record(job_dir: Path, timeout_s: float = 300) -> dict:
-    """The record once the requeued run has written it: without slurmdbd, submitit can report the job
+def test_sigterm_is_recorded_requeued_and_ends_as_an_uninterrupted_one(tmp_path: Path) -> None:
+    common = ("trainer.max_epochs=3", "callbacks=model_checkpoint", "ckpt_path=last", "seed=6")
+    marker = tmp_path / "slow"
+    slow = (
+        "+callbacks.slow._target_=crash_callback.SlowBatches",
+        f"+callbacks.slow.marker={marker}",
+        "+callbacks.slow.epoch=2",
+    )
+    sweep = tmp_path / "requeued"
+    proc = app(*common, *slow, f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+    straight = app(*common, f"hydra.sweep.dir={tmp_path / 'straight'}", cwd=tmp_path)
+    job_id = _wait_for(marker, sweep, proc)
+    subprocess.run(["scancel", "--signal=TERM", job_id], check=True)  # a time limit's first signal
+    stopped = _final_record(sweep / "0", status="interrupted", timeout_s=120)
+    assert stopped["interrupted"]["requeued"] is True and stopped["interrupted"]["phase"] == "fit"
+    assert Path(stopped["interrupted"]["checkpoint"]).name == "last.ckpt"
+    for done in (proc, straight):
+        err = done.communicate(timeout=900)[1]
+        assert done.returncode == 0, err[-3000:]
+    resumed = _final_record(sweep / "0")
+    assert resumed["status"] == "completed" and resumed["slurm"]["restart_count"] == 1
+    reference = record(tmp_path / "straight" / "0")
+    assert resumed["convergence"] == reference["convergence"]
+    assert resumed["val"] == reference["val"] and resumed["test"] == reference["test"]
+
+
+def _final_record(job_dir: Path, status: str = "completed", timeout_s: float = 300) -> dict:
+    """The record with `status` once the run has written it: without slurmdbd, submitit can report the job
     done while its requeued run is still finishing (the interrupted run's failure record is seen first)."""
     deadline = time.monotonic() + timeout_s
-    while (found := record(job_dir))["status"] != "completed" and time.monotonic() < deadline:
+    while (found := _record_if_any(job_dir))["status"] != status and time.monotonic() < deadline:
         time.sleep(2)
     return found
+
+
+def _record_if_any(job_dir: Path) -> dict:
+    return record(job_dir) if (job_dir / "metrics.json").exists() else {"status": None}
 
 
 def _wait_for(marker: Path, sweep: Path, proc: subprocess.Popen) -> str:

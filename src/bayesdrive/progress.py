@@ -66,10 +66,13 @@ def summarise(state: dict[str, Any], now: float | None = None) -> dict[str, Any]
     elapsed = max(0.0, now - state["started"])
     eta = elapsed / done * max(planned - done, 0) if planned is not None and done else None
     outcomes = ", ".join(f"{n} {s}" for s, n in sorted(statuses.items())) or "none yet"
+    stopped = state.get("stopped")
+    stage = f"stopped by {stopped['signal']}" if stopped else "progress"
+    stage = "finished" if state.get("finished") else stage
     line = (
-        f"sweep {'finished' if state.get('finished') else 'progress'}: {done}/{planned or '?'} jobs done "
+        f"sweep {stage}: {done}/{planned or '?'} jobs done "
         f"({outcomes}), {running} running, elapsed {_duration(elapsed)}"
-        + ("" if state.get("finished") or eta is None else f", ETA {_duration(eta)}")
+        + ("" if state.get("finished") or stopped or eta is None else f", ETA {_duration(eta)}")
     )
     return state | {
         "done": done,

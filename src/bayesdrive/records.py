@@ -105,7 +105,7 @@ def job_record(cfg: DictConfig, status: str, **sections: Any) -> dict[str, Any]:
     return (
         {
             "status": status,
-            "seed": int(cfg.seed),
+            "seed": int(cfg.seed) if "seed" in cfg else None,  # export has none
             "config_hash": config_hash(cfg),
             "version": bayesdrive.__version__,
         }

@@ -19,6 +19,7 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from bayesdrive import stopping
 from bayesdrive.apps.replay import replay_job
 from bayesdrive.config import validate_drive
 from bayesdrive.conformal.online import ConformalConfig
@@ -103,14 +104,16 @@ def build_intervals(cfg: DictConfig, perception: Perception) -> FrameIntervals |
 
 @unwrapped_input_errors()
 def drive(cfg: DictConfig) -> dict[str, Any]:
-    """Run the job described by `cfg`; returns the record written to `metrics.json`."""
+    """Run the job described by `cfg`; returns the record written to `metrics.json` (`interrupted` when
+    told to stop: bayesdrive.stopping)."""
     validate_drive(cfg)
     started = time.time()
-    perception, size = build_perception(cfg)
-    rule = build_rule(cfg, perception)
-    intervals = build_intervals(cfg, perception)
-    job = replay_job if cfg.task == "replay" else episode_job
-    return job(cfg, perception, size, rule, build_human(cfg.human), started, intervals)
+    with stopping.recording(cfg, Path(cfg.paths.output_dir) / "metrics.json", "drive.py"):
+        perception, size = build_perception(cfg)
+        rule = build_rule(cfg, perception)
+        intervals = build_intervals(cfg, perception)
+        job = replay_job if cfg.task == "replay" else episode_job
+        return job(cfg, perception, size, rule, build_human(cfg.human), started, intervals)
 
 
 def episode_job(
@@ -143,7 +146,8 @@ def episode_job(
         intervals=intervals,
     )
     every = int(cfg.output.animation_every) if cfg.output.animation else 0
-    trace, frames = episode.run(int(cfg.seed), keep_every=every)
+    with stopping.phase("drive episode"):
+        trace, frames = episode.run(int(cfg.seed), keep_every=every)
     inter = cfg.control.intervention
     metrics = episode_metrics(
         trace, float(sim.hz), float(sim.departure_m), float(inter.threshold), int(inter.steps)

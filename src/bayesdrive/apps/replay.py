@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig
 
+from bayesdrive import stopping
 from bayesdrive.control.blend import ConformalShare, NoveltyShare, ShareRule, variance_unit
 from bayesdrive.control.humans import SimulatedHuman
 from bayesdrive.control.intervals import FrameIntervals
@@ -69,14 +70,16 @@ def replay_job(
     names_all = condition_names(frames.tags, len(frames.labels))
     parts: dict[str, list[np.ndarray]] = {"target": [], "mean": [], "var": []}
     order = drive_order(frames, str(cfg.replay.split))
-    for n, idx in enumerate(order):
-        target = np.asarray(frames.labels[idx], dtype=np.float64)
-        dt = frame_dt(frames.time_s[idx], cfg.replay.hz)
-        perception.reset(derived_seed(int(cfg.seed), "replay", n), dt)
-        mean, var = perception.predict(np.asarray(frames.images[idx]), target, [names_all[i] for i in idx])
-        parts["target"].append(target)
-        parts["mean"].append(mean)
-        parts["var"].append(var)
+    with stopping.phase("replay"):  # the MC chunks inside each drive's prediction are its safe points
+        for n, idx in enumerate(order):
+            target = np.asarray(frames.labels[idx], dtype=np.float64)
+            dt = frame_dt(frames.time_s[idx], cfg.replay.hz)
+            perception.reset(derived_seed(int(cfg.seed), "replay", n), dt)
+            names = [names_all[i] for i in idx]
+            mean, var = perception.predict(np.asarray(frames.images[idx]), target, names)
+            parts["target"].append(target)
+            parts["mean"].append(mean)
+            parts["var"].append(var)
     target, mean, var = (np.concatenate(parts[k]) for k in ("target", "mean", "var"))
     ends = np.cumsum([len(idx) for idx in order])
     u_human = track_drives(

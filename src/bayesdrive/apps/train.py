@@ -18,6 +18,7 @@ import torch
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
+from bayesdrive import stopping
 from bayesdrive.apps.summary import print_summary
 from bayesdrive.config import validate
 from bayesdrive.conformal import ConformalConfig, conformal_split
@@ -35,7 +36,7 @@ from bayesdrive.models import SteeringModule
 from bayesdrive.models.checkpoints import calibration_frames, store_novelty, store_recalibration
 from bayesdrive.novelty import NoveltyConfig, check_layers, fit_novelty, loader_features
 from bayesdrive.novelty.scorer import variance_columns
-from bayesdrive.records import atomic_write, atomic_write_json, job_record
+from bayesdrive.records import atomic_write, atomic_write_json, config_hash, job_record, read_record
 from bayesdrive.tracking import finish_runs
 
 log = logging.getLogger(__name__)
@@ -97,12 +98,19 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
     A job that raises still leaves a record (status from `failure_status`, the error in one line), so a
     sweep's report can say why it is missing; the exception is then re-raised for the caller to handle.
+    A job told to stop leaves an `interrupted` record (bayesdrive.stopping). With `ckpt_path=last` a job
+    whose folder already holds its completed record returns it: a resumed sweep skips the finished jobs.
     """
     output_dir = Path(cfg.paths.output_dir)
     started = time.time()
     try:
         validate(cfg)
-        return _train(cfg, output_dir, started)
+        if (done := completed_record(cfg, output_dir)) is not None:
+            log.info("%s: completed before, not run again (ckpt_path=last)", output_dir / "metrics.json")
+            return done
+        fields = {"method": method_name(cfg), "dropout": OmegaConf.select(cfg, "dropout.kind")}
+        with stopping.recording(cfg, output_dir / "metrics.json", "train.py", **fields):
+            return _train(cfg, output_dir, started)
     except Exception as err:
         cause = input_error(err)  # a constructor's ConfigError, not Hydra's wrapping of it
         if is_rank_zero():  # a DDP child rank's failure must not replace rank 0's record
@@ -110,6 +118,16 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         if cause is not None and cause is not err:
             raise cause from None
         raise
+
+
+def completed_record(cfg: DictConfig, output_dir: Path) -> dict[str, Any] | None:
+    """The folder's record when `ckpt_path=last` and it is this config's completed one, else None."""
+    path = output_dir / "metrics.json"
+    if cfg.ckpt_path != "last" or not path.exists():
+        return None
+    record = read_record(path)
+    same = record.get("status") == "completed" and record.get("config_hash") == config_hash(cfg)
+    return record if same else None
 
 
 def method_name(cfg: DictConfig) -> str | None:
@@ -149,7 +167,7 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
         check_layers(model.net, novelty_settings.layers)
     model.run_config = OmegaConf.to_container(cfg, resolve=True)  # type: ignore[assignment]
     loggers = _instantiate_all(cfg.get("logger"))
-    callbacks = _instantiate_all(cfg.get("callbacks")) + _trial_callbacks(cfg)
+    callbacks = _instantiate_all(cfg.get("callbacks")) + _trial_callbacks(cfg) + [stopping.SafePoints()]
     if not loggers:  # an LR monitor has nothing to write to without a logger (Lightning refuses it)
         callbacks = [cb for cb in callbacks if not isinstance(cb, LearningRateMonitor)]
     precision = trainer_precision(str(cfg.trainer.precision), str(cfg.trainer.accelerator))
@@ -157,18 +175,47 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
         cfg.trainer, callbacks=callbacks, logger=loggers or False, precision=precision
     )
 
+    try:
+        return _run_stages(cfg, output_dir, started, datamodule, model, trainer, novelty_settings)
+    except stopping.Stopped as stop:
+        stop.where |= {
+            "epoch": trainer.current_epoch,
+            "step": trainer.global_step,
+            "checkpoint": _last_checkpoint(trainer),
+        }
+        raise
+
+
+def _last_checkpoint(trainer: pl.Trainer) -> str | None:
+    """The newest whole-epoch checkpoint: a stopped job resumes from it (the stopped epoch runs again)."""
+    for cb in trainer.checkpoint_callbacks:
+        if isinstance(cb, ModelCheckpoint) and cb.last_model_path and Path(cb.last_model_path).exists():
+            return str(Path(cb.last_model_path).resolve())
+    return None
+
+
+def _run_stages(
+    cfg: DictConfig,
+    output_dir: Path,
+    started: float,
+    datamodule: Any,
+    model: SteeringModule,
+    trainer: pl.Trainer,
+    novelty_settings: NoveltyConfig,
+) -> dict[str, Any]:
     status = "completed"
     ckpt = cfg.ckpt_path
     timing: dict[str, float] = {}
     if cfg.train:
-        with _timed(timing, "fit_s"):
+        with _timed(timing, "fit_s"), stopping.phase("fit"):
             trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt)
         status = "diverged" if model.diverged else status
         ckpt = _best_checkpoint(trainer)
     if status == "completed":
-        trainer.validate(model, datamodule=datamodule, ckpt_path=ckpt, verbose=False)
+        with stopping.phase("validate"):
+            trainer.validate(model, datamodule=datamodule, ckpt_path=ckpt, verbose=False)
         if cfg.test:
-            with _timed(timing, "test_s"):
+            with _timed(timing, "test_s"), stopping.phase("test"):
                 trainer.test(model, datamodule=datamodule, ckpt_path=ckpt or None, verbose=False)
 
     results = model.results

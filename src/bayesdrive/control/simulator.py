@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bayesdrive import stopping
 from bayesdrive.control.blend import ConformalShare, NoveltyShare, ShareRule
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman
 from bayesdrive.control.intervals import FrameIntervals
@@ -107,6 +108,7 @@ class Episode:
         conditions: list[str] = []
         frames: list[np.ndarray] = []
         for step in range(steps):
+            stopping.check()  # a step is the episode's safe point
             t = step * dt
             if state.s + 50.0 > self.road.length_m or abs(state.e) > self.abort_m:
                 break  # off the end of the generated road, or off the road altogether

@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from bayesdrive import stopping
 from bayesdrive.errors import ConfigError, check
 from bayesdrive.mc.dropout import StochasticDropout, mc_dropout
 
@@ -447,6 +448,7 @@ def mc_samples(
             xs = x[f0 : f0 + frames_per_chunk]
             parts = []
             for t0 in range(0, samples, copies_per_chunk):
+                stopping.check()  # a chunk is the MC draw's safe point: a stop waits one chunk at most
                 copies = min(copies_per_chunk, samples - t0)
                 if layers is None:
                     out = _generic_chunk(net, xs, copies, dtype, channels_last)

@@ -21,6 +21,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 from torch.utils.data import DataLoader
 
+from bayesdrive import stopping
 from bayesdrive.console import progress_log
 from bayesdrive.data.cache import growing_array
 from bayesdrive.data.datamodule import DrivingDataModule
@@ -141,13 +142,16 @@ def draw_blocks(
     per_batch = []
     what = f"MC draw of {split}, passes {blocks.start * block}-{blocks.stop * block}"
     total = len(loader.dataset)  # type: ignore[arg-type]
+    log.info("%s: %d frames, %d blocks of %d passes", what, total, len(blocks), block)
     batches = progress_log(loader, total, what, log, size=lambda batch: len(batch[0]))
-    for i, (x, _, _) in enumerate(batches):
-        parts = []
-        for b in blocks:
-            torch.manual_seed(derived_seed(seed, "evaluate", split, i, b))
-            parts.append(predictor.outputs(x, block).double().numpy())
-        per_batch.append(np.concatenate(parts, axis=0))
+    with stopping.phase(f"MC draw of {split}"):  # a stop waits for the block in hand (and its chunk)
+        for i, (x, _, _) in enumerate(batches):
+            parts = []
+            for b in blocks:
+                stopping.check()
+                torch.manual_seed(derived_seed(seed, "evaluate", split, i, b))
+                parts.append(predictor.outputs(x, block).double().numpy())
+            per_batch.append(np.concatenate(parts, axis=0))
     return np.concatenate(per_batch, axis=1)
 
 
