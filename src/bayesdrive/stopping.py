@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
+import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from lightning.pytorch.utilities.exceptions import SIGTERMException
@@ -109,10 +110,11 @@ def _on_signal(signum: int, frame: Any) -> None:
         raise Stopped(_state.requested or signum, _here())
     if _state.recording or (_state.requested and time.monotonic() - _state.asked_at < ECHO_S):
         return
-    workers = _sweep_workers() if _state.phase is None else []
-    if _state.requested is None and (_state.phase is not None or workers):
-        _defer(signum, workers)
+    if _state.requested is None and _state.phase is not None:
+        _defer(signum)
         return
+    if _state.requested is None and (workers := _sweep_workers()):
+        _stop_sweep(signum, workers)
     raise Stopped(_state.requested or signum, _here())
 
 
@@ -121,23 +123,38 @@ def _sweep_workers() -> list[multiprocessing.process.BaseProcess]:
     return [p for p in multiprocessing.active_children() if type(p).__name__ == "LokyProcess"]
 
 
-def _defer(signum: int, workers: list[multiprocessing.process.BaseProcess]) -> None:
-    """Ask the phase to stop at its next safe point; a sweep's process (joblib) asks its workers' jobs,
-    then waits for them."""
+def _defer(signum: int) -> None:
+    """Ask the phase to stop at its next safe point, and force it after GRACE_S."""
     _state.requested, _state.asked_at = signum, time.monotonic()
-    grace = SWEEP_GRACE_S if workers else GRACE_S
-    what = f"the {len(workers)} running job(s)" if workers else f"the current step of {_state.phase}"
     print(
-        f"{signal.Signals(signum).name}: stopping after {what} (at most {grace:.0f} s; again: at once)",
+        f"{signal.Signals(signum).name}: stopping after the current step of {_state.phase} "
+        f"(at most {GRACE_S:.0f} s; again: at once)",
         file=sys.stderr,
         flush=True,
     )
-    for worker in workers:  # `kill PID` reaches this process only; Ctrl-C the workers too (an echo)
-        with contextlib.suppress(OSError, TypeError):
-            os.kill(worker.pid, signum)  # type: ignore[arg-type]
-    _state.timer = threading.Timer(grace, _force, args=(signum,))
+    _state.timer = threading.Timer(GRACE_S, _force, args=(signum,))
     _state.timer.daemon = True
     _state.timer.start()
+
+
+def _stop_sweep(signum: int, workers: list[multiprocessing.process.BaseProcess]) -> None:
+    """A sweep's process whose jobs run in workers (joblib): pass the signal on (`kill PID` reaches this
+    process alone; Ctrl-C all, the repeat is an echo), wait up to SWEEP_GRACE_S until no job is running
+    in progress.json, i.e. each has written its record, then let the stop unwind the sweep."""
+    _state.requested, _state.asked_at = signum, time.monotonic()
+    name = signal.Signals(signum).name
+    wait = f"at most {SWEEP_GRACE_S:.0f} s"
+    print(f"{name}: stopping the {len(workers)} running job(s) ({wait})", file=sys.stderr, flush=True)
+    for worker in workers:
+        with contextlib.suppress(OSError, TypeError):
+            os.kill(worker.pid, signum)  # type: ignore[arg-type]
+    sweep_dir = Path(str(HydraConfig.get().sweep.dir)) if HydraConfig.initialized() else None
+    deadline = time.monotonic() + SWEEP_GRACE_S
+    while time.monotonic() < deadline and any(w.is_alive() for w in workers):
+        state = progress.read_progress(sweep_dir) if sweep_dir else None
+        if state is not None and progress.RUNNING not in state.get("jobs", {}).values():
+            return
+        time.sleep(0.2)
 
 
 def _force(signum: int) -> None:
@@ -151,11 +168,24 @@ def requested() -> int | None:
 
 
 def check() -> None:
-    """A safe point: stop here if a signal asked to."""
-    if _state.requested is not None:
-        if _state.timer is not None:
-            _state.timer.cancel()
-        raise Stopped(_state.requested, _here())
+    """A safe point: stop here if a signal asked to. Under DDP only the batch ends are (`SafePoints`):
+    a rank that stopped alone would leave the others waiting in a collective."""
+    if _state.requested is not None and not _distributed():
+        _stop(_state.requested)
+
+
+def _stop(signum: int) -> None:
+    if _state.timer is not None:
+        _state.timer.cancel()
+    raise Stopped(signum, _here())
+
+
+def _distributed() -> bool:
+    return (
+        torch.distributed.is_available()
+        and torch.distributed.is_initialized()
+        and (torch.distributed.get_world_size() > 1)
+    )
 
 
 @contextlib.contextmanager
@@ -173,16 +203,27 @@ def phase(name: str) -> Iterator[None]:
 
 
 class SafePoints(pl.Callback):
-    """Every training, validation and test batch's end is a safe point."""
+    """Every training, validation and test batch's end is a safe point; under DDP all ranks stop at the
+    same one, on rank 0's word (as Lightning's own SIGTERM check does)."""
 
-    def on_train_batch_end(self, *args: Any, **kwargs: Any) -> None:
-        check()
+    def on_train_batch_end(self, trainer: pl.Trainer, *args: Any, **kwargs: Any) -> None:
+        _synced_check(trainer)
 
-    def on_validation_batch_end(self, *args: Any, **kwargs: Any) -> None:
-        check()
+    def on_validation_batch_end(self, trainer: pl.Trainer, *args: Any, **kwargs: Any) -> None:
+        _synced_check(trainer)
 
-    def on_test_batch_end(self, *args: Any, **kwargs: Any) -> None:
+    def on_test_batch_end(self, trainer: pl.Trainer, *args: Any, **kwargs: Any) -> None:
+        _synced_check(trainer)
+
+
+def _synced_check(trainer: pl.Trainer) -> None:
+    if not _distributed():
         check()
+        return
+    flag = torch.tensor([_state.requested or 0], device=trainer.strategy.root_device)
+    torch.distributed.broadcast(flag, src=0)
+    if int(flag.item()):
+        _stop(int(flag.item()))
 
 
 def resume_command(script: str, overrides: list[str], resume: list[str], multirun: bool = False) -> str:
@@ -310,6 +351,9 @@ def _mark_sweep(stop: Stopped, script: str, in_job: bool) -> None:
         "phase": stop.phase if job is not None else "between jobs",
         "resume": resume_command(script, list(task), again, multirun=True),
     }
-    ended = {job: "interrupted"} if job is not None else _ended_jobs(sweep_dir)
-    state = progress.update(sweep_dir, jobs=ended, stopped=stopped)
+    if job is not None:
+        state = progress.update(sweep_dir, jobs={job: "interrupted"}, stopped=stopped)
+    else:  # a worker's job may have said how to resume already (joblib)
+        said = (progress.read_progress(sweep_dir) or {}).get("stopped")
+        state = progress.update(sweep_dir, jobs=_ended_jobs(sweep_dir), stopped=said or stopped)
     print(f"{state['line']}\nresume the sweep: {stopped['resume']}", file=sys.stderr, flush=True)
