@@ -281,15 +281,18 @@ def test_a_joblib_sweep_passes_the_signal_to_its_workers_and_records_their_jobs(
 
 
 @pytest.mark.slow
-def test_a_ddp_job_stops_on_every_rank_at_one_batch(tmp_path: Path) -> None:
+@pytest.mark.parametrize("stage", ["fit", "test"])
+def test_a_ddp_job_stops_on_every_rank_at_one_point(stage: str, tmp_path: Path) -> None:
     run = tmp_path / "run"
-    marker = tmp_path / "epoch2"
-    args = (*JOB, "trainer=ddp_cpu", "trainer.max_epochs=100", f"hydra.run.dir={run}")
-    proc = start("train.py", *args, *slow(marker, epoch=2), cwd=tmp_path)
+    marker = tmp_path / stage
+    epochs = 100 if stage == "fit" else 2
+    args = (*JOB, "trainer=ddp_cpu", f"trainer.max_epochs={epochs}", f"hydra.run.dir={run}")
+    proc = start("train.py", *args, *slow(marker, stage, epoch=2 if stage == "fit" else 0), cwd=tmp_path)
     took = signal_when(proc, marker, signal.SIGTERM)  # rank 0; Lightning passes it on to rank 1
     assert proc.returncode == 143 and took < BOUND_S, proc.output[1][-3000:]
     section = record(run)["interrupted"]
-    assert section["phase"] == "fit" and section["epoch"] >= 2
+    assert section["phase"] == stage and section["epoch"] >= 2  # in fit from epoch 2; test after fit's 2
     assert Path(section["checkpoint"]).name == "last.ckpt"
+    assert not (run / "predictions").exists()
     ranks = subprocess.run(["pgrep", "-f", f"hydra.run.dir={run}"], capture_output=True, text=True)
     assert ranks.stdout.strip() == ""  # no rank left waiting in a collective

@@ -168,7 +168,7 @@ def requested() -> int | None:
 
 
 def check() -> None:
-    """A safe point: stop here if a signal asked to. Under DDP only the batch ends are (`SafePoints`):
+    """A safe point: stop here if a signal asked to. Under DDP only `SafePoints`' synced points are:
     a rank that stopped alone would leave the others waiting in a collective."""
     if _state.requested is not None and not _distributed():
         _stop(_state.requested)
@@ -203,16 +203,24 @@ def phase(name: str) -> Iterator[None]:
 
 
 class SafePoints(pl.Callback):
-    """Every training, validation and test batch's end is a safe point; under DDP all ranks stop at the
-    same one, on rank 0's word (as Lightning's own SIGTERM check does)."""
+    """Every training, validation and test batch's end is a safe point. Under DDP the ranks must stop at
+    the same point, on rank 0's word (as Lightning's own SIGTERM check does), so only the points every
+    rank passes equally often are: training batches (their gradients are reduced together) and the end
+    of each evaluation pass, not evaluation batches, which ranks may hold unequal numbers of."""
 
     def on_train_batch_end(self, trainer: pl.Trainer, *args: Any, **kwargs: Any) -> None:
         _synced_check(trainer)
 
-    def on_validation_batch_end(self, trainer: pl.Trainer, *args: Any, **kwargs: Any) -> None:
+    def on_validation_batch_end(self, *args: Any, **kwargs: Any) -> None:
+        check()
+
+    def on_test_batch_end(self, *args: Any, **kwargs: Any) -> None:
+        check()
+
+    def on_validation_epoch_end(self, trainer: pl.Trainer, *args: Any) -> None:
         _synced_check(trainer)
 
-    def on_test_batch_end(self, trainer: pl.Trainer, *args: Any, **kwargs: Any) -> None:
+    def on_test_epoch_end(self, trainer: pl.Trainer, *args: Any) -> None:
         _synced_check(trainer)
 
 

@@ -187,10 +187,16 @@ def _train(cfg: DictConfig, output_dir: Path, started: float) -> dict[str, Any]:
 
 
 def _last_checkpoint(trainer: pl.Trainer) -> str | None:
-    """The newest whole-epoch checkpoint: a stopped job resumes from it (the stopped epoch runs again)."""
+    """The newest whole-epoch checkpoint: a stopped job resumes from it (the stopped epoch runs again).
+    Validate and test restore the callbacks' state from the best checkpoint, whose `last_model_path` is
+    empty when the best epoch was the first, so the file is looked for where the callback writes it."""
     for cb in trainer.checkpoint_callbacks:
-        if isinstance(cb, ModelCheckpoint) and cb.last_model_path and Path(cb.last_model_path).exists():
-            return str(Path(cb.last_model_path).resolve())
+        if not isinstance(cb, ModelCheckpoint):
+            continue
+        written = Path(cb.dirpath or ".") / f"{cb.CHECKPOINT_NAME_LAST}{cb.FILE_EXTENSION}"
+        for path in (cb.last_model_path, written if cb.dirpath else None):
+            if path and Path(path).exists():
+                return str(Path(path).resolve())
     return None
 
 
