@@ -147,7 +147,7 @@ def test_sweep_with_failures_then_evaluate_then_compare(tmp_path: Path) -> None:
     cmp = _run("-m", "bayesdrive.analysis", "compare", str(tmp_path))
     assert cmp.returncode == 0, cmp.stderr[-2000:]
     assert (
-        "in 2 group(s) over dropout" in cmp.stdout and "1 failed" in cmp.stdout and "1 diverged" in cmp.stdout
+        "in 2 groups over dropout" in cmp.stdout and "1 failed" in cmp.stdout and "1 diverged" in cmp.stdout
     )
     report = tmp_path / "report"
     text = (report / "report.md").read_text()
