@@ -193,10 +193,12 @@ def _last_checkpoint(trainer: pl.Trainer) -> str | None:
     for cb in trainer.checkpoint_callbacks:
         if not isinstance(cb, ModelCheckpoint):
             continue
-        written = Path(cb.dirpath or ".") / f"{cb.CHECKPOINT_NAME_LAST}{cb.FILE_EXTENSION}"
-        for path in (cb.last_model_path, written if cb.dirpath else None):
-            if path and Path(path).exists():
-                return str(Path(path).resolve())
+        paths = [Path(cb.last_model_path)] if cb.last_model_path else []
+        if cb.dirpath:
+            paths.append(Path(cb.dirpath) / f"{cb.CHECKPOINT_NAME_LAST}{cb.FILE_EXTENSION}")
+        for path in paths:
+            if path.exists():
+                return str(path.resolve())
     return None
 
 
