@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -c constraints.txt -e '.[dev,wandb,tensorboard,data,slurm,export,postgres,dashboard]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[dev,wandb,tensorboard,data,slurm,export,postgres,dashboard,corruptions]'
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -11,6 +11,7 @@ defaults:
   - data: null         # null: the checkpoint's own data and split
   - conformal: none    # intervals along the split, calibrated on the checkpoint's validation frames
   - novelty: default   # fitted on the checkpoint's training frames where the checkpoint holds no scorer
+  - corruption: none   # an image corruption of the evaluated frames (corruption=darken corruption.severity=3)
   - _self_
 
 task_name: evaluate

@@ -23,6 +23,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from bayesdrive.conformal.online import ConformalConfig
+from bayesdrive.data.corruptions import FAMILIES, NAMES, CorruptionConfig
 from bayesdrive.errors import ConfigError, check, unwrapped_input_errors
 from bayesdrive.mc.dropout import KINDS
 from bayesdrive.mc.sampling import SamplerConfig
@@ -208,6 +209,7 @@ class EvaluateConfig:
     mc: EvaluateMCConfig = field(default_factory=EvaluateMCConfig)
     conformal: ConformalConfig = field(default_factory=ConformalConfig)
     novelty: NoveltyConfig = field(default_factory=NoveltyConfig)  # fitted here where a checkpoint has none
+    corruption: CorruptionConfig = field(default_factory=CorruptionConfig)  # of the evaluated frames
     kappa: list[float] = MISSING
     human: Any = None
     vehicle: Any = None
@@ -239,6 +241,8 @@ def register() -> None:
     cs.store(name="drive_schema", node=DriveConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
     cs.store(name="export_schema", node=ExportConfig)
+    for name in FAMILIES:  # `corruption=<name>`: one option per family (conf/corruption/none.yaml: none)
+        cs.store(group="corruption", name=name, node={"name": name})
 
 
 # ---- renamed keys: refused where a user sets them, read where an old run saved them -----------------
@@ -253,11 +257,15 @@ def check_renamed(overrides: Iterable[str]) -> None:
         key = override.split("=", 1)[0].lstrip("+~").removeprefix("hydra.sweeper.params.")
         if key in RENAMED:
             raise ConfigError(f"{key} was renamed {RENAMED[key]}")
+        if key == "corruption":  # Hydra's own error for an unknown option lists the options a line each
+            value = override.split("=", 1)[1] if "=" in override else ""
+            for name in value.removeprefix("choice(").removesuffix(")").split(","):
+                check(name.strip() in NAMES, "corruption", f"one of {', '.join(NAMES)}", name.strip())
 
 
 def exit_on_renamed(overrides: Iterable[str]) -> None:
     """`check_renamed` as an app answers: one line `error: ...` on stderr, a non-zero exit. Each app calls
-    it on its command line before Hydra composes."""
+    it on its command line before Hydra composes; it also refuses a `corruption=` of no family."""
     try:
         check_renamed(overrides)
     except ConfigError as err:
@@ -268,7 +276,10 @@ class RenamedKeys(Callback):
     """A sweep file's parameters (`hydra.sweeper.params`) checked before the first job composes."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        exit_on_renamed(f"{key}=" for key in OmegaConf.select(config, "hydra.sweeper.params") or {})
+        params = OmegaConf.select(config, "hydra.sweeper.params") or {}
+        exit_on_renamed(
+            f"{key}={value}" if key == "corruption" else f"{key}=" for key, value in params.items()
+        )
 
 
 # Keys a run config gained after checkpoints were already saved, with the value the code then used.
@@ -391,7 +402,7 @@ def validate_evaluate(cfg: DictConfig) -> None:
             "split=all needs data=<source> data.root=<logs> (the checkpoint's own logs hold its training)"
         )
     check(cfg.preprocess in ("checkpoint", "data"), "preprocess", "checkpoint or data", cfg.preprocess)
-    check_sections(cfg, ("mc", "conformal", "novelty"))
+    check_sections(cfg, ("mc", "conformal", "novelty", "corruption"))
     check(cfg.mc.block >= 1, "mc.block", ">= 1", cfg.mc.block)
     check(all(t >= 1 for t in cfg.mc.t_grid), "mc.t_grid", "integers >= 1", list(cfg.mc.t_grid))
     check(all(k >= 0 for k in cfg.kappa), "kappa", "a list of values >= 0", list(cfg.kappa))

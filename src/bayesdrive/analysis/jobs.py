@@ -245,13 +245,15 @@ def sweep_progress(folders: Sequence[str | Path], jobs: Sequence[Job]) -> list[d
 
 def load_evaluations(folders: Sequence[str | Path]) -> list[dict[str, Any]]:
     """Per-checkpoint results of every evaluation.json under the folders; for a checkpoint evaluated
-    several times (a T sweep) the one with the most samples is kept."""
-    best: dict[tuple[str, str], dict[str, Any]] = {}
+    several times on the same frames (a T sweep) the one with the most samples is kept. Other logs
+    (`data`) and a corruption of the frames make other frames."""
+    best: dict[tuple[str, ...], dict[str, Any]] = {}
     for folder in folders:
         for path in sorted(Path(folder).rglob("evaluation.json")):
             record = json.loads(path.read_text())
             for result in record.get("checkpoints", []):
-                key = (result["checkpoint"], record["split"])
+                frames = json.dumps([result.get("data"), result.get("corruption")], sort_keys=True)
+                key = (result["checkpoint"], record["split"], frames)
                 entry = result | {"split": record["split"], "samples": record["samples"], "source": str(path)}
                 if key not in best or entry["samples"] > best[key]["samples"]:
                     best[key] = entry

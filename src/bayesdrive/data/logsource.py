@@ -3,7 +3,9 @@ uint8 cache (worker processes, chunk by chunk straight to disk, resumable, a pro
 convert labels with the vehicle, split without leakage.
 
 The cache is keyed by the image refs (with their sizes and mtimes) and the preprocessing, not by the
-split or the labels, so every run and sweep job over the same logs and crop reuses the same frames.
+split or the labels, so every run and sweep job over the same logs and crop reuses the same frames. A
+`corruption` (bayesdrive.data.corruptions) acts on each decoded image before preprocessing, as the camera
+would see it, and enters the key only when set.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import hashlib
 import logging
 import multiprocessing as mp
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import asdict, dataclass
 from functools import partial
 from itertools import groupby
@@ -24,6 +26,7 @@ from PIL import Image
 
 from bayesdrive.console import progress_log
 from bayesdrive.data.cache import ChunkedArray, resumable_arrays
+from bayesdrive.data.corruptions import CorruptionConfig, as_corruption, drive_clock
 from bayesdrive.data.frames import FrameSet
 from bayesdrive.data.preprocess import BadFrame, Preprocess
 from bayesdrive.data.readers import H5_SEP, LogTable
@@ -46,10 +49,18 @@ class LogReader(Protocol):
 _H5_FILES: dict[str, Any] = {}
 
 
-def decode(ref: str, preprocess: Preprocess | None = None, draft: bool = False) -> np.ndarray:
+def decode(
+    ref: str,
+    preprocess: Preprocess | None = None,
+    draft: bool = False,
+    corruption: CorruptionConfig | None = None,
+    clock_s: float = 0.0,
+) -> np.ndarray:
     """RGB uint8 (H, W, 3) of an image file or of `<file.h5>::<dataset>::<index>` (CHW in the file),
     preprocessed when `preprocess` is given; `draft` lets a JPEG decode at a reduced size where
-    `Preprocess.draft_scale` allows it (several times faster, within a pixel tolerance: docs/DATA.md)."""
+    `Preprocess.draft_scale` allows it (several times faster, within a pixel tolerance: docs/DATA.md).
+    `corruption` acts on the whole decoded frame (`clock_s`: its time on its drive's clock) before
+    preprocessing; a corrupted set decodes at full size, as the camera recorded it."""
     if H5_SEP in ref:
         import h5py
 
@@ -57,7 +68,9 @@ def decode(ref: str, preprocess: Preprocess | None = None, draft: bool = False) 
         if file not in _H5_FILES:
             _H5_FILES[file] = h5py.File(file, "r")
         image = np.ascontiguousarray(np.asarray(_H5_FILES[file][key][int(index)]).transpose(1, 2, 0))
+        image = image if corruption is None else corruption.apply(image, ref, clock_s)
         return image if preprocess is None else preprocess(image)
+    draft = draft and corruption is None
     with Image.open(ref) as im:
         scale = preprocess.draft_scale(im.size) if draft and preprocess and im.format == "JPEG" else 1
         if scale > 1:
@@ -66,6 +79,7 @@ def decode(ref: str, preprocess: Preprocess | None = None, draft: bool = False) 
             scale = full // im.width  # what the decoder chose: at least the size asked for
         im.load()
         image = np.asarray(im.convert("RGB"))
+    image = image if corruption is None else corruption.apply(image, ref, clock_s)
     if preprocess is None:
         return image
     return (preprocess.reduced(scale) if scale > 1 else preprocess)(image)
@@ -79,20 +93,45 @@ def _failure(ref: str, err: Exception) -> str:
     return f"image {ref} cannot be decoded ({type(err).__name__}: {err})"
 
 
-def decode_refs(refs: list[str], preprocess: Preprocess, draft: bool = False) -> Iterator[Decoded]:
-    """(frame or None, reason) per ref, in order; consecutive frames of one video decode in one pass."""
-    for file, run in groupby(refs, key=lambda r: split_video_ref(r)[0] if is_video_ref(r) else None):
+def decode_refs(
+    refs: list[str],
+    preprocess: Preprocess,
+    draft: bool = False,
+    corruption: CorruptionConfig | None = None,
+    clock_s: np.ndarray | None = None,
+) -> Iterator[Decoded]:
+    """(frame or None, reason) per ref, in order; consecutive frames of one video decode in one pass.
+    `corruption` acts on each frame at its `clock_s` (seconds on its drive's clock) before preprocessing."""
+    clock = np.zeros(len(refs)) if clock_s is None else np.asarray(clock_s, dtype=np.float64)
+    rows = groupby(enumerate(refs), key=lambda p: split_video_ref(p[1])[0] if is_video_ref(p[1]) else None)
+    for file, run in rows:
         if file is None:
-            for ref in run:
+            for i, ref in run:
                 try:
-                    yield decode(ref, preprocess, draft), ""
+                    yield decode(ref, preprocess, draft, corruption, float(clock[i])), ""
                 except (OSError, ValueError, KeyError) as err:  # BadFrame is a ValueError
                     yield None, _failure(ref, err)
         else:
-            yield from _decode_video(file, list(run), preprocess)
+            part = list(run)
+            camera = _camera(corruption, [r for _, r in part], clock[[i for i, _ in part]])
+            yield from _decode_video(file, [r for _, r in part], preprocess, camera)
 
 
-def _decode_video(file: str, refs: list[str], preprocess: Preprocess) -> Iterator[Decoded]:
+def _camera(
+    corruption: CorruptionConfig | None, refs: list[str], clock_s: np.ndarray
+) -> Callable[[int, np.ndarray], np.ndarray]:
+    """The frame at position k of `refs` as the camera shows it: corrupted, or as decoded."""
+    if corruption is None:
+        return lambda k, image: image
+    return lambda k, image: corruption.apply(image, refs[k], float(clock_s[k]))
+
+
+def _decode_video(
+    file: str,
+    refs: list[str],
+    preprocess: Preprocess,
+    camera: Callable[[int, np.ndarray], np.ndarray] = lambda k, image: image,
+) -> Iterator[Decoded]:
     indices = [split_video_ref(r)[1] for r in refs]
     order = np.argsort(indices, kind="stable")
     out: list[Decoded] = [(None, "")] * len(refs)
@@ -100,7 +139,7 @@ def _decode_video(file: str, refs: list[str], preprocess: Preprocess) -> Iterato
     try:
         for done, frame in enumerate(decode_frames(file, [indices[i] for i in order]), start=1):
             try:
-                out[order[done - 1]] = preprocess(frame), ""
+                out[order[done - 1]] = preprocess(camera(int(order[done - 1]), frame)), ""
             except BadFrame as err:
                 out[order[done - 1]] = None, _failure(refs[order[done - 1]], err)
     except (OSError, ValueError) as err:
@@ -109,12 +148,20 @@ def _decode_video(file: str, refs: list[str], preprocess: Preprocess) -> Iterato
     yield from out
 
 
-def _decode_chunk(k: int, refs: list[str], frames: ChunkedArray, preprocess: Preprocess, draft: bool) -> int:
+def _decode_chunk(
+    k: int,
+    refs: list[str],
+    clock_s: np.ndarray | None,
+    frames: ChunkedArray,
+    preprocess: Preprocess,
+    draft: bool,
+    corruption: CorruptionConfig | None = None,
+) -> int:
     """Decode chunk `k` (its refs) into `frames`; runs in a worker process, writes only its own rows."""
     rows = frames.rows(k)
     out = np.zeros((len(rows), *frames.shape[1:]), dtype=np.uint8)
     bad = {}
-    for pos, (image, reason) in enumerate(decode_refs(refs, preprocess, draft)):
+    for pos, (image, reason) in enumerate(decode_refs(refs, preprocess, draft, corruption, clock_s)):
         if image is None:
             bad[str(rows.start + pos)] = reason
         else:
@@ -131,14 +178,21 @@ def decode_into(
     workers: int,
     chunk_frames: int = CHUNK_FRAMES,
     draft: bool = False,
+    corruption: CorruptionConfig | None = None,
+    clock_s: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """Frames of `refs` decoded chunk by chunk into `work/frames.npy` (memory: a chunk per process),
-    skipping chunks a killed build finished; returns the ok flag and the reason per ref."""
+    skipping chunks a killed build finished; returns the ok flag and the reason per ref. `corruption`
+    acts on each frame at `clock_s` (per ref: seconds since its drive's first frame)."""
     shape = (len(refs), preprocess.height, preprocess.width, 3)
     frames = ChunkedArray(work, "frames", shape, np.uint8, chunk_frames)
     todo = [k for k in range(frames.chunks) if k not in frames.done()]
-    work_on = partial(_decode_chunk, frames=frames, preprocess=preprocess, draft=draft)
-    jobs = ((k, refs[frames.rows(k).start : frames.rows(k).stop]) for k in todo)
+    work_on = partial(_decode_chunk, frames=frames, preprocess=preprocess, draft=draft, corruption=corruption)
+
+    def clock(r: range) -> np.ndarray | None:
+        return None if clock_s is None else np.asarray(clock_s)[r.start : r.stop]
+
+    jobs = ((k, refs[frames.rows(k).start : frames.rows(k).stop], clock(frames.rows(k))) for k in todo)
     left = sum(len(frames.rows(k)) for k in todo)
     if left < len(refs):
         log.info("resuming the frame cache build: %d of %d frames left", left, len(refs))
@@ -148,7 +202,7 @@ def decode_into(
             for _ in progress_log(pool.imap_unordered(_star(work_on), jobs), left, "decoding", log, size=int):
                 pass
     else:
-        for _ in progress_log((work_on(k, chunk) for k, chunk in jobs), left, "decoding", log, size=int):
+        for _ in progress_log((work_on(*job) for job in jobs), left, "decoding", log, size=int):
             pass
     reason = [""] * len(refs)
     for record in frames.done().values():
@@ -196,11 +250,14 @@ class LogSource:
     name: str = "logs"
     chunk_frames: int = CHUNK_FRAMES
     draft: bool = False  # JPEG reduced-size decoding where the crop allows it (docs/DATA.md)
+    # the frames as the camera would see them under an image corruption (bayesdrive.data.corruptions)
+    corruption: CorruptionConfig | Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.on_bad_frame not in BAD_FRAME_MODES:
             raise DataError(f"data.on_bad_frame must be error or skip, got {self.on_bad_frame!r}")
         check(self.chunk_frames >= 1, "data.source.chunk_frames", ">= 1", self.chunk_frames)
+        self.corruption = as_corruption(self.corruption)
 
     def load(self, cache_dir: str) -> FrameSet:
         table = self.reader.read()
@@ -215,6 +272,10 @@ class LogSource:
         }
         if self.draft:
             spec["draft"] = True  # only when on: entries of full decoding keep their keys
+        corruption = self.corruption
+        assert corruption is None or isinstance(corruption, CorruptionConfig)
+        if corruption is not None:
+            spec["corruption"] = corruption.spec()  # only when set, as draft
         workers = self.workers or min(8, os.cpu_count() or 1)
         arrays = resumable_arrays(
             cache_dir,
@@ -227,6 +288,8 @@ class LogSource:
                 workers=workers,
                 chunk_frames=self.chunk_frames,
                 draft=self.draft,
+                corruption=corruption,
+                clock_s=None if corruption is None else drive_clock(table.drive, table.time_s),
             ),
         )
         ok = np.asarray(arrays["ok"])

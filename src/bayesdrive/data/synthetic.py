@@ -28,6 +28,7 @@ from bayesdrive.data.conditions import (
     rain,
     weather_haze,
 )
+from bayesdrive.data.corruptions import CorruptionConfig, as_corruption, drive_clock
 from bayesdrive.data.frames import SPLITS, FrameSet
 
 RENDERER_VERSION = 2  # bump when rendering changes: caches rebuild
@@ -158,6 +159,8 @@ class SyntheticSource:
     Every frame draws its own conditions from the `conditions` mix (see `draw_conditions`; None, the
     default: the plain world, rural road on a clear day) and its camera height and pitch from
     `camera_jitter` {height_m, pitch_deg} (standard deviations); its condition tags come with the FrameSet.
+    A `corruption` (bayesdrive.data.corruptions) acts on the rendered frames at their stored size, each
+    frame's identity `synthetic/<world seed>/<index>`; they are cached beside the clean ones.
     """
 
     train_drives: int = 20
@@ -170,18 +173,34 @@ class SyntheticSource:
     seed: int = 0
     conditions: Mapping[str, Any] | None = None  # e.g. DEFAULT_MIX; None: the plain world
     camera_jitter: Mapping[str, float] | None = None  # e.g. {"height_m": 0.05, "pitch_deg": 0.5}
+    corruption: CorruptionConfig | Mapping[str, Any] | None = None  # null: the frames as rendered
 
     def load(self, cache_dir: str) -> FrameSet:
-        spec = {"renderer": RENDERER_VERSION} | asdict(self)
+        world = {k: v for k, v in asdict(self).items() if k != "corruption"}  # the clean frames' key
+        spec = {"renderer": RENDERER_VERSION} | world
         arrays = cached_arrays(cache_dir, "synthetic", spec, self.render)
         return FrameSet(
-            images=arrays["frames"],
+            images=self._corrupted(cache_dir, spec, arrays),
             labels=np.asarray(arrays["labels"]),
             split=np.asarray(SPLITS)[arrays["split"]],
             drive=np.asarray(arrays["drive"]),
             time_s=np.asarray(arrays["time_s"]),
             tags={k: np.asarray(arrays[f"tag_{k}"]) for k in TAG_KEYS if f"tag_{k}" in arrays},
         )
+
+    def _corrupted(self, cache_dir: str, spec: dict[str, Any], arrays: dict[str, np.ndarray]) -> np.ndarray:
+        """The rendered frames under `corruption` (cached as their own entry), or as rendered."""
+        c = as_corruption(self.corruption)
+        if c is None:
+            return arrays["frames"]
+
+        def build() -> dict[str, np.ndarray]:
+            frames, clock = np.array(arrays["frames"]), drive_clock(arrays["drive"], arrays["time_s"])
+            for i in range(len(frames)):
+                frames[i] = c.apply(frames[i], f"synthetic/{self.seed}/{i}", float(clock[i]))
+            return {"frames": frames}
+
+        return cached_arrays(cache_dir, "synthetic", spec | {"corruption": c.spec()}, build)["frames"]
 
     def _camera(self, rng: np.random.Generator) -> Camera:
         jitter = dict(self.camera_jitter or {})

@@ -4,6 +4,8 @@ One MC draw of T_max samples per checkpoint gives the metrics for every T <= T_m
 same samples. Samples are drawn in blocks of `mc.block` passes, each block seeded from (seed, split,
 batch, block), so the first t samples of any draw are the same whatever T_max was asked for: a draw can
 be cached (keyed by checkpoint content, data, split, seed and sampler settings) and later extended.
+With `corruption=<name>` the evaluated frames (own or other logs) are corrupted as the camera would see
+them; the novelty scorer's fit and the own test frames other logs are compared with stay clean.
 
 `draws` holds the draw and its cache, `curves` the metrics over T and kappa, `intervals` the per-frame
 predictions and their conformal intervals along the drive, `outputs` the files;
@@ -38,6 +40,7 @@ from bayesdrive.apps.evaluate.novelty import alarms, checkpoint_scorer, split_co
 from bayesdrive.apps.evaluate.outputs import write_outputs
 from bayesdrive.config import validate_evaluate
 from bayesdrive.control.humans import build_human
+from bayesdrive.data.corruptions import as_corruption, with_corruption
 from bayesdrive.data.datamodule import DrivingDataModule, build_datamodule
 from bayesdrive.errors import unwrapped_input_errors
 from bayesdrive.mc.sampling import SamplerConfig
@@ -53,11 +56,13 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     mc: SamplerConfig = OmegaConf.to_object(cfg.mc)  # type: ignore[assignment]
     predictor = module.predictor_with(mc)
     own = checkpoint_data(module, cfg)
-    data = own if cfg.get("data") is None else other_logs_data(module, cfg)
+    own_frames = cfg.get("data") is None  # the checkpoint's own frames, corrupted or not
+    data = with_corruption(own if own_frames else other_logs_data(module, cfg), cfg.corruption)
+    corruption = as_corruption(cfg.corruption)
     # one data module per data config, built once: every build reads its frame cache again
     own_dm = build_datamodule(own)
     data_dm = own_dm if data is own else build_datamodule(data)
-    if data is not own:
+    if not own_frames:
         check_frames_feed(data_dm, ckpt, data)
     draw = cached_draw(predictor, ckpt, cfg, data, str(cfg.split), data_dm)
     grid = t_grid(cfg.mc.t_grid, int(cfg.mc.samples))
@@ -77,7 +82,7 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         var = predictor.recalibration.variance(test.predictive(predictor)[1])
         return split_columns(predictor, own_dm, "test", var, val_var)
 
-    heldout = own_heldout(own_dm) if data is own else None
+    heldout = own_heldout(own_dm) if own_frames else None
     familiar = np.zeros(len(draw.index), bool) if heldout is None else ~heldout[draw.index]
     delta = predictor.novelty.settings.delta if predictor.novelty else 0.05
     return {
@@ -86,7 +91,8 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "method": predictor.method.name,
         "dropout": run.get("dropout", {}).get("kind"),
         "run_seed": run.get("seed"),
-        "data": None if data is own else {"source": data["source"].get("name"), "root": data.get("root")},
+        "data": None if own_frames else {"source": data["source"].get("name"), "root": data.get("root")},
+        "corruption": None if corruption is None else corruption.spec(),
         "samples_drawn": draw.passes,
         "sampler": sampler_settings(predictor, cfg),
         "tau_inv": predictor.recalibration.tau_inv,
