@@ -1,7 +1,7 @@
 # Main config of `python drive.py`: shared control in closed loop (task=episode) or on a log (task=replay).
-# Groups: control (share rule: variance, sigma, smooth, conformal), conformal (its intervals: none, split,
-# aci, dtaci, pid), human (expert, noisy, delayed, inattentive), vehicle (generic, mkz, prius), data (the
-# log source of task=replay), logger (none, wandb), paths.
+# Groups: control (share rule: variance, sigma, smooth, conformal, novelty, either), conformal (its
+# intervals: none, split, aci, dtaci, pid), human (expert, noisy, delayed, inattentive), vehicle
+# (generic, mkz, prius), data (the log source of task=replay), logger (none, wandb), paths.
 # Schema and range checks: bayesdrive.config.DriveConfig. See docs/CONTROL.md.
 defaults:
   - drive_schema
@@ -13,6 +13,7 @@ defaults:
   - human: noisy
   - vehicle: generic
   - data: synthetic
+  - corruption: none  # task=replay: an image corruption of the log over a window (conf/corruption)
   - logger: none
   - paths: default
   - hydra: default
@@ -57,6 +58,10 @@ replay:
   kappas: [0, 0.1, 0.3, 1, 3, 10, 30, inf]
   # 1/m: rows of the conformal rule beside the kappa rows, wherever conformal.kind is set
   tolerances: [0.002, 0.005, 0.01, 0.02, 0.05]
+  # rows of the novelty rule (p <= delta), wherever the replay reads p-values (control=novelty|either)
+  deltas: [0.01, 0.05, 0.1]
+  # mean human shares each rule the replay reads (kappa, conformal, novelty, either) is also set to
+  shares: [0.05, 0.1, 0.2, 0.3]
 
 hydra:
   callbacks:

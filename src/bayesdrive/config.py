@@ -137,7 +137,8 @@ class ControlConfig:
     # share=conformal: s = 1 where the conformal half-width at `level` (one of conformal.levels) > tolerance
     tolerance: float = 0.01  # 1/m
     level: float = 0.95
-    # share=novelty: s = 1 where the frame's novelty p-value of `score` (novelty.scores) is <= delta
+    # share=novelty: s = 1 where the frame's novelty p-value of `score` (one of the checkpoint scorer's
+    # kinds) is <= delta; share=either: where that or the conformal rule hands over
     delta: float = 0.05
     score: str = "gmm"
 
@@ -156,6 +157,8 @@ class ReplayConfig:
     hz: float | None = MISSING  # null: from the log's time stamps
     kappas: list[float] = MISSING
     tolerances: list[float] = MISSING  # 1/m, rows of the conformal rule where conformal.kind is set
+    deltas: list[float] = MISSING  # rows of the novelty rule where the replay reads p-values
+    shares: list[float] = MISSING  # mean human shares every rule is also set to, so the rules compare
 
 
 DRIVE_TASKS = ("episode", "replay")
@@ -172,6 +175,7 @@ class DriveConfig:
     perception: Any = None  # the oracle's variances (ckpt=null)
     output: OutputConfig = field(default_factory=OutputConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
+    corruption: CorruptionConfig = field(default_factory=CorruptionConfig)  # of task=replay's frames
     control: ControlConfig = field(default_factory=ControlConfig)
     mc: SamplerConfig = field(default_factory=SamplerConfig)  # T per frame; the checkpoint brings its map
     conformal: ConformalConfig = field(default_factory=ConformalConfig)
@@ -349,7 +353,9 @@ def validate(cfg: DictConfig) -> None:
 def validate_drive(cfg: DictConfig) -> None:
     """Range checks of `drive.py`'s schema'd sections."""
     check(cfg.task in DRIVE_TASKS, "task", f"one of {', '.join(DRIVE_TASKS)}", cfg.task)
-    check_sections(cfg, ("mc", "conformal"))
+    check_sections(cfg, ("mc", "conformal", "corruption"))
+    name = cfg.corruption.name  # a corruption acts on a log's frames: task=replay
+    check(cfg.task == "replay" or name == "none", "corruption", "none in the closed loop", name)
     _check_common(cfg)
     for key in ("departure_m", "abort_m", "half_width_m"):
         check(cfg.sim[key] > 0, f"sim.{key}", "> 0", cfg.sim[key])
@@ -363,10 +369,12 @@ def validate_drive(cfg: DictConfig) -> None:
     check(0 <= inter.threshold <= 1, "control.intervention.threshold", "in [0, 1]", inter.threshold)
     check(inter.steps >= 0, "control.intervention.steps", ">= 0", inter.steps)
     _check_conformal_share(cfg)
-    if cfg.control.share == "novelty":
-        check(cfg.ckpt is not None, "control.share", "a network's rule (ckpt=...): novelty", "novelty")
-        scores = ("mahalanobis", "gmm", "knn")
-        check(cfg.control.score in scores, "control.score", f"one of {', '.join(scores)}", cfg.control.score)
+    if cfg.control.share in ("novelty", "either"):  # the score is the checkpoint's to name (build_rule)
+        share = cfg.control.share
+        check(cfg.ckpt is not None, "control.share", f"a network's rule (ckpt=...): {share}", share)
+    deltas, shares = list(cfg.replay.deltas), list(cfg.replay.shares)
+    check(all(0 <= d < 1 for d in deltas), "replay.deltas", "a list of values in [0, 1)", deltas)
+    check(all(0 <= q <= 1 for q in shares), "replay.shares", "a list of values in [0, 1]", shares)
     every = cfg.output.animation_every
     check(every >= 1, "output.animation_every", ">= 1", every)
 
@@ -377,19 +385,19 @@ def _check_conformal_share(cfg: DictConfig) -> None:
     check(c.tolerance > 0, "control.tolerance", "> 0 (1/m)", c.tolerance)
     tolerances = list(cfg.replay.tolerances)
     check(all(t > 0 for t in tolerances), "replay.tolerances", "a list of values > 0 (1/m)", tolerances)
-    if c.share == "conformal" and conformal.kind == "none":
+    if c.share in ("conformal", "either") and conformal.kind == "none":
         raise ConfigError(
-            "control.share=conformal needs conformal intervals, got conformal.kind=none "
-            "(control=conformal selects conformal=aci; or conformal=split, dtaci, pid)"
+            f"control.share={c.share} needs conformal intervals, got conformal.kind=none "
+            f"(control={c.share} selects conformal=aci; or conformal=split, dtaci, pid)"
         )
     if conformal.kind == "none":
         return
     levels = [float(v) for v in conformal.levels]  # the level the intervals of drive and replay are read at
     known = any(math.isclose(c.level, v) for v in levels)
     check(known, "control.level", f"one of conformal.levels {levels}", c.level)
-    if c.share == "conformal" and c.uncertainty != "total" and conformal.score != "residual":
+    if c.share in ("conformal", "either") and c.uncertainty != "total" and conformal.score != "residual":
         raise ConfigError(
-            f"control.uncertainty={c.uncertainty} with control.share=conformal: the validation frames' score "
+            f"control.uncertainty={c.uncertainty} with control.share={c.share}: the validation frames' score "
             "reads the total variance; set conformal.score=residual"
         )
 

@@ -4,6 +4,7 @@ import json
 import math
 import subprocess
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from PIL import Image
 
 from bayesdrive.apps.drive import drive
+from bayesdrive.control.perception import OraclePerception
 from bayesdrive.control.tradeoff import AVERAGED, write_tradeoff
 from bayesdrive.errors import ConfigError
 from conftest import ROOT, compose_config, write_episode_record  # tests/conftest.py
@@ -68,6 +70,9 @@ def test_episode_writes_metrics_plot_animation_and_trace(tmp_path):
         ("control.feedback.zeta=-1", "control.feedback.zeta must be >= 0"),
         ("perception.oracle.correlation_s=-1", "perception.oracle.correlation_s must be >= 0"),
         ("human.reaction_s=-0.1", "human.reaction_s must be >= 0"),
+        ("corruption=darken", "corruption must be none in the closed loop"),
+        ("replay.shares=[0.1,2]", "replay.shares must be"),
+        ("replay.deltas=[1]", "replay.deltas must be"),
     ],
 )
 def test_bad_input_names_the_key_and_writes_no_record(tmp_path, override, key):
@@ -105,7 +110,7 @@ def test_replay_of_a_recorded_drive_scores_the_blend_per_kappa(tmp_path):
         "perception.oracle.var.clear=1e-4",
         "human=noisy",
     )
-    rows = record["replay"]
+    rows = [r for r in record["replay"] if r["target_share"] is None]  # the rows at replay.kappas
     assert [r["policy"] for r in rows] == ["network", "shared", "shared", "human"]
     arrays = np.load(tmp_path / "replay.npz")
     assert len(arrays["target"]) == record["frames"] == 40 and record["drives"] == 2
@@ -324,7 +329,7 @@ def test_replay_rows_per_tolerance_sit_beside_the_kappa_rows(tmp_path):
         "perception.oracle.var.clear=1e-4",
         "perception.oracle.correlation_s=0",
     )
-    rows = record["replay"]
+    rows = [r for r in record["replay"] if r["target_share"] is None]  # at replay.kappas and .tolerances
     kappa = [r for r in rows if r["share"] == "variance"]
     conformal = [r for r in rows if r["share"] == "conformal"]
     assert [r["kappa"] for r in kappa] == [0.0, 1.0, math.inf] and len(rows) == 8
@@ -399,3 +404,108 @@ def test_the_network_calibrates_on_the_checkpoints_validation_frames(tmp_path, s
     old = small_checkpoint(False)
     with pytest.raises(ConfigError, match=f"^ckpt: {old} holds no validation predictions"):
         run_drive(tmp_path / "old", f"ckpt={old}", *drive_args)
+
+
+@dataclass
+class FixedNovelty(OraclePerception):
+    """The oracle, with a scorer of one kind whose p-values are `p`, handed out in replay order."""
+
+    p: list[float] = field(default_factory=list)
+    novelty_kinds: list[str] = field(default_factory=lambda: ["gmm"])
+
+    def novelty(self, frames: np.ndarray, score: str) -> np.ndarray:
+        out, self.p = self.p[: len(frames)], self.p[len(frames) :]
+        return np.array(out)
+
+
+def _replay_with(tmp_path: Path, perception: OraclePerception, *overrides: str) -> dict:
+    """replay_job as drive.py runs it, with `perception` in place of the one `ckpt` would build."""
+    from bayesdrive.apps.drive import build_intervals, build_rule
+    from bayesdrive.apps.replay import replay_job
+    from bayesdrive.control.humans import build_human
+
+    cfg = compose_config(
+        ["task=replay", *TINY_LOG, "perception.oracle.correlation_s=0", *overrides], tmp_path, "drive"
+    )
+    rule = build_rule(cfg, perception)
+    return replay_job(
+        cfg, perception, (33, 100), rule, build_human(cfg.human), 0.0, build_intervals(cfg, perception)
+    )
+
+
+def test_the_replay_runs_novelty_conformal_and_either_at_equal_share(tmp_path):
+    p = [0.5] * 20 + [0.5] * 10 + [0.01] * 10  # the second test drive's last half reads unfamiliar
+    perception = FixedNovelty(var={"clear": 1e-4}, p=p)
+    record = _replay_with(
+        tmp_path, perception, "control=either", "replay.kappas=[0,inf]", "replay.tolerances=[0.02,0.01]",
+        "replay.deltas=[0.01,0.05]", "replay.shares=[0.1,0.3]",
+    )  # fmt: skip
+    assert (record["share"], record["delta"], record["score"], record["tolerance"]) == (
+        "either",
+        0.05,
+        "gmm",
+        0.01,
+    )
+    rows = record["replay"]
+    fixed = [
+        (r["share"], r["kappa"] or r["delta"], r["tolerance"]) for r in rows if r["target_share"] is None
+    ]
+    assert fixed == [
+        ("variance", None, None),  # kappa 0: `or` reads it as None
+        ("variance", math.inf, None),
+        ("conformal", None, 0.02),
+        ("conformal", None, 0.01),
+        ("novelty", 0.01, None),
+        ("novelty", 0.05, None),
+        ("either", 0.05, 0.02),
+        ("either", 0.05, 0.01),
+    ]
+    arrays = np.load(tmp_path / "replay.npz")
+    np.testing.assert_array_equal(arrays["novelty_p"], p)
+    assert arrays["s"].shape == (len(rows), 40) and not arrays["corrupted"].any()
+    for r, s in zip(rows, arrays["s"], strict=True):
+        assert r["mean_share"] == pytest.approx(s.mean()) and r["latency_s"] is r["share_in"] is None
+        if r["share"] == "novelty":
+            np.testing.assert_array_equal(s, np.array(p) <= r["delta"])
+        if r["share"] == "either":
+            expected = (np.array(p) <= r["delta"]) | (arrays["half_width"] > r["tolerance"])
+            np.testing.assert_array_equal(s, expected)
+    matched = {(r["target_share"], r["share"]): r for r in rows if r["target_share"] is not None}
+    assert {share for _, share in matched} == {"variance", "conformal", "novelty", "either"}
+    for q in (0.1, 0.3):
+        assert matched[(q, "variance")]["mean_share"] == pytest.approx(q, abs=0.002)
+        assert matched[(q, "conformal")]["mean_share"] == q  # distinct half-widths: exactly q * 40 frames
+        assert matched[(q, "either")]["mean_share"] <= q
+    # ties: ten p-values of 0.01 are all flagged or none, so novelty reaches 0.25 at most
+    assert matched[(0.1, "novelty")]["mean_share"] == 0.0 and matched[(0.3, "novelty")]["mean_share"] == 0.25
+    assert matched[(0.3, "novelty")]["delta"] == 0.01
+
+
+def test_the_replay_reads_the_corruption_window_and_times_the_hand_over(tmp_path):
+    perception = FixedNovelty(var={"clear": 1e-4}, p=[0.5] * 40)
+    record = _replay_with(
+        tmp_path, perception, "control=novelty", "replay.kappas=[0,inf]", "replay.shares=[]",
+        "corruption=darken", "corruption.severity=2", "corruption.start_s=1.0", "corruption.end_s=2.0",
+    )  # fmt: skip
+    arrays = np.load(tmp_path / "replay.npz")
+    stretch = record["corruption"]["stretches"]
+    assert len(stretch) == 2 and record["corruption"]["frames"] == int(arrays["corrupted"].sum()) > 0
+    assert all(1.0 <= start <= end < 2.0 for _, start, end in stretch)
+    rows = {(r["share"], r["policy"]): r for r in record["replay"]}
+    assert rows[("variance", "human")]["latency_s"] == 0.0  # human only: handed over from the first frame
+    network = rows[("variance", "network")]
+    assert network["latency_s"] is None and network["missed"] == 2 and network["share_in"] == 0.0
+
+
+def test_a_novelty_score_the_checkpoint_lacks_is_one_line_naming_the_key(tmp_path, checkpoint):
+    with pytest.raises(
+        ConfigError, match=r"^control.score=gmm: must be a novelty score; the checkpoint holds no"
+    ):
+        run_drive(tmp_path, *SHORT, f"ckpt={checkpoint()}", "control=novelty", "mc.samples=2")
+    with pytest.raises(
+        ConfigError, match=r"^control.score=mahal: must be one of the checkpoint's novelty scores \(gmm\)$"
+    ):
+        _replay_with(tmp_path, FixedNovelty(), "control=either", "control.score=mahal")
+    assert not (tmp_path / "metrics.json").exists()
+    with pytest.raises(ConfigError, match="^control.share must be a network's rule"):
+        run_drive(tmp_path, *SHORT, "control=either")  # the oracle has no features

@@ -84,3 +84,19 @@ def test_the_tradeoff_keeps_the_novelty_rule_apart(tmp_path) -> None:
     assert rows[3]["seeds"] == 2 and rows[3]["mean_share"] == pytest.approx(0.3) and rows[3]["score"] == "gmm"
     curves = _rule_curves([r for r in rows if r["policy"] == "shared"])
     assert {knob: len(line) for (_, knob), line in curves.items()} == {"kappa": 1, "delta": 2}
+
+
+def test_either_hands_over_where_one_of_its_rules_does() -> None:
+    from bayesdrive.control.blend import ConformalShare, EitherShare
+
+    rule = EitherShare(NoveltyShare(0.05, "gmm"), ConformalShare(0.01, 0.95))
+    p, half_width = np.array([0.01, 0.5, 0.5, 0.01]), np.array([0.001, 0.02, 0.001, 0.02])
+    np.testing.assert_array_equal(rule.share((p, half_width)), [1, 1, 0, 1])
+    reading = rule.reading({"var": np.zeros(4), "half_width": half_width, "novelty_p": p})
+    u, s = rule.blend(np.zeros(4), np.ones(4), reading)
+    np.testing.assert_array_equal(u, s) and np.testing.assert_array_equal(s, [1, 1, 0, 1])
+    assert rule.policy == "shared" and rule.kappa is None and rule.score == "gmm"
+    assert EitherShare(NoveltyShare(0.0, "gmm"), ConformalShare(math.inf, 0.95)).policy == "network"
+    episode = make_episode(perception=DarkFramesAreNovel(var={"clear": 0.0}), steps=2)
+    with pytest.raises(ConfigError, match="^control.share=either needs conformal intervals"):
+        type(episode)(**{**episode.__dict__, "rule": rule})

@@ -25,9 +25,12 @@ from bayesdrive.config import validate_drive
 from bayesdrive.conformal.online import ConformalConfig
 from bayesdrive.control.blend import (
     CONFORMAL,
+    EITHER,
     NOVELTY,
     SHARE_RULES,
+    Blend,
     ConformalShare,
+    EitherShare,
     NoveltyShare,
     ShareRule,
     variance_unit,
@@ -35,7 +38,7 @@ from bayesdrive.control.blend import (
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman, build_human
 from bayesdrive.control.intervals import FrameIntervals, covered
 from bayesdrive.control.metrics import by_condition, episode_metrics
-from bayesdrive.control.perception import NetworkPerception, OraclePerception, Perception
+from bayesdrive.control.perception import NetworkPerception, OraclePerception, Perception, check_score
 from bayesdrive.control.plots import animation, trajectory_plot
 from bayesdrive.control.simulator import Episode, Schedule
 from bayesdrive.control.world import Bicycle, CarCamera, Road
@@ -76,13 +79,17 @@ def build_perception(cfg: DictConfig) -> tuple[Perception, tuple[int, int]]:
     return perception, (int(shape[1]), int(shape[2]))
 
 
-def build_rule(cfg: DictConfig, perception: Perception) -> ShareRule | ConformalShare | NoveltyShare:
+def build_rule(cfg: DictConfig, perception: Perception) -> Blend:
+    """The share rule of `control`; a novelty score is checked against the checkpoint scorer's kinds."""
     c = cfg.control
     check(c.share in SHARE_RULES, "control.share", f"one of {', '.join(SHARE_RULES)}", c.share)
+    conformal = ConformalShare(tolerance=float(c.tolerance), level=float(c.level))
+    if c.share in (NOVELTY, EITHER):
+        check_score(str(c.score), perception.novelty_kinds)
+        novelty = NoveltyShare(delta=float(c.delta), score=str(c.score))
+        return novelty if c.share == NOVELTY else EitherShare(novelty, conformal)
     if c.share == CONFORMAL:
-        return ConformalShare(tolerance=float(c.tolerance), level=float(c.level))
-    if c.share == NOVELTY:
-        return NoveltyShare(delta=float(c.delta), score=str(c.score))
+        return conformal
     unit = variance_unit(c.var_unit, perception.label_scale)
     return ShareRule(kappa=float(c.kappa), mode=str(c.share), var_unit=unit)
 
@@ -120,7 +127,7 @@ def episode_job(
     cfg: DictConfig,
     perception: Perception,
     size: tuple[int, int],
-    rule: ShareRule | ConformalShare | NoveltyShare,
+    rule: Blend,
     human: SimulatedHuman,
     started: float,
     intervals: FrameIntervals | None = None,
@@ -185,15 +192,11 @@ def episode_job(
     return record
 
 
-def rule_fields(rule: ShareRule | ConformalShare | NoveltyShare) -> dict[str, Any]:
-    """What names the share rule in a record: kappa and var_unit, the conformal tolerance and level, or
-    the novelty delta and score (the others null), so the trade-off groups the rules apart."""
-    out = {"kappa": None, "share": rule.mode, "var_unit": None, "tolerance": None, "level": None}
-    if isinstance(rule, ConformalShare):
-        return out | {"tolerance": rule.tolerance, "level": rule.level}
-    if isinstance(rule, NoveltyShare):
-        return out | {"delta": rule.delta, "score": rule.score}
-    return out | {"kappa": rule.kappa, "var_unit": rule.var_unit}
+def rule_fields(rule: Blend) -> dict[str, Any]:
+    """What names the share rule in a record: kappa and var_unit, the conformal tolerance and level,
+    the novelty delta and score, or both of either (the others null), so the trade-off groups them apart."""
+    names = {"kappa": None, "share": rule.mode, "var_unit": None, "tolerance": None, "level": None}
+    return names | rule.fields()
 
 
 def episode_intervals(intervals: FrameIntervals, trace: dict[str, np.ndarray]) -> dict[str, Any]:
@@ -207,6 +210,9 @@ def rule_name(record: dict[str, Any]) -> str:
         return f"conformal tolerance={record['tolerance']:g} level={record['level']:g}"
     if record["share"] == NOVELTY:
         return f"novelty {record['score']} delta={record['delta']:g}"
+    if record["share"] == EITHER:
+        novelty = f"novelty {record['score']} delta={record['delta']:g}"
+        return f"either {novelty} or conformal tolerance={record['tolerance']:g} level={record['level']:g}"
     return f"kappa={record['kappa']:g}" if record["kappa"] is not None else "kappa=inf"
 
 

@@ -29,6 +29,7 @@ from bayesdrive.seeding import derived_seed
 class Perception(Protocol):
     label_scale: float
     method: str | None  # the network's uncertainty method; None for the oracle
+    novelty_kinds: list[str]  # the novelty scores `novelty` can read (the checkpoint scorer's kinds)
 
     def reset(self, seed: int, dt: float) -> None: ...
 
@@ -56,6 +57,7 @@ class OraclePerception:
     correlation_s: float = 1.0
     label_scale: float = 0.02
     method: str | None = None  # no network, no uncertainty method
+    novelty_kinds: list[str] = field(default_factory=list)  # no features, no novelty
 
     def __post_init__(self) -> None:
         for name, value in self.var.items():
@@ -98,6 +100,16 @@ class OraclePerception:
         raise ConfigError("control.share=novelty needs a network (ckpt=...): the oracle has no features")
 
 
+def check_score(score: str, kinds: list[str]) -> None:
+    """`control.score` must be one of the checkpoint scorer's kinds (they are the scorer's to name)."""
+    if score not in kinds:
+        have = f"one of the checkpoint's novelty scores ({', '.join(kinds)})" if kinds else "a novelty score"
+        raise ConfigError(
+            f"control.score={score}: must be {have}"
+            + ("" if kinds else "; the checkpoint holds no novelty scorer (train.py fits one by default)")
+        )
+
+
 class NetworkPerception:
     """The predictive of a trained network: T = `samples` passes per frame, variance as recalibrated, or
     only the method's epistemic part (`uncertainty=epistemic`, raw), for the share rule to read."""
@@ -124,6 +136,7 @@ class NetworkPerception:
         self.batch = batch
         self.label_scale = float(predictor.label_scale)
         self.method = predictor.method.name
+        self.novelty_kinds = list(predictor.novelty.kinds) if predictor.novelty is not None else []
         self.validation = calibration  # the checkpoint's final validation predictions, if it holds them
 
     def reset(self, seed: int, dt: float) -> None:
@@ -142,16 +155,15 @@ class NetworkPerception:
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
     def novelty(self, frames: np.ndarray, score: str) -> np.ndarray:
-        """The novelty p-value of `score` per frame (one deterministic pass of the network)."""
-        columns = self.predictor.novelty_columns(to_tensor(frames, self.color))
+        """The novelty p-value of `score` per frame (one deterministic pass of the network per batch)."""
+        check_score(score, self.novelty_kinds)
         key = f"novelty_p_{score}"
-        if key not in columns:
-            have = ", ".join(k.removeprefix("novelty_p_") for k in columns if k.startswith("novelty_p_"))
-            raise ConfigError(
-                f"control.score={score}: the checkpoint's novelty scorer has {have or 'no scores'} "
-                "(train.py fits one with novelty=default)"
-            )
-        return columns[key]
+        return np.concatenate(
+            [
+                self.predictor.novelty_columns(to_tensor(frames[start : start + self.batch], self.color))[key]
+                for start in range(0, len(frames), self.batch)
+            ]
+        )
 
     def _predict(self, x: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
         if self.part is None:

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image, ImageDraw  # noqa: E402
 
+from bayesdrive.control.blend import SHARE_MODES  # noqa: E402
 from bayesdrive.control.world import Road  # noqa: E402
 
 
@@ -149,9 +150,7 @@ def tradeoff_plot(
 def _rule_curves(shared: list[dict]) -> dict[tuple[str, str], list[dict]]:
     """(legend label, the knob that moves along it) -> its rows in order: one curve per variance read of
     the kappa rules, one per (tracker, level, variance read) of the conformal rule."""
-    kappa = sorted(
-        (r for r in shared if r.get("share") not in ("conformal", "novelty")), key=lambda r: r["kappa"]
-    )
+    kappa = sorted((r for r in shared if r.get("share") in SHARE_MODES), key=lambda r: r["kappa"])
     conformal = sorted(
         (r for r in shared if r.get("share") == "conformal"), key=lambda r: -float(r["tolerance"])
     )
@@ -168,15 +167,18 @@ def _rule_curves(shared: list[dict]) -> dict[tuple[str, str], list[dict]]:
         curves.setdefault((label, "tolerance"), []).append(r)
     for r in sorted((r for r in shared if r.get("share") == "novelty"), key=lambda r: float(r["delta"])):
         curves.setdefault((f"novelty {r['score']} p <= delta", "delta"), []).append(r)
+    for r in sorted((r for r in shared if r.get("share") == "either"), key=lambda r: -float(r["tolerance"])):
+        label = f"either: novelty {r['score']} p <= {r['delta']:g} or conformal (tolerance, 1/m)"
+        curves.setdefault((label, "tolerance"), []).append(r)
     return curves
 
 
 def replay_plot(path: Path, rows: list[dict]) -> None:
     """Blended-command RMSE (and that of a constant share of the same mean) and mean s against kappa;
-    the baselines as horizontal lines. With conformal rows, a second panel: RMSE against mean s for both
-    rules, each tolerance a point, so they compare at equal human share."""
-    kappa_rows = [r for r in rows if r.get("share") != "conformal"]
-    tolerance_rows = [r for r in rows if r.get("share") == "conformal"]
+    the baselines as horizontal lines. With rows of other rules (or at `replay.shares`), a second panel:
+    RMSE against mean s, one curve per rule, so they compare at equal human share."""
+    kappa_rows = [r for r in rows if r.get("share") in SHARE_MODES and r.get("target_share") is None]
+    tolerance_rows = [r for r in rows if r not in kappa_rows]  # every other rule, and the matched rows
     finite = [r for r in kappa_rows if r["policy"] == "shared"]
     fig, axes = plt.subplots(1, 2 if tolerance_rows else 1, figsize=(12 if tolerance_rows else 6, 4))
     ax = axes[0] if tolerance_rows else axes
@@ -201,23 +203,18 @@ def replay_plot(path: Path, rows: list[dict]) -> None:
     twin.set(ylabel="mean human share s", ylim=(0, 1.02))
     ax.legend(loc="upper left")
     if tolerance_rows:
-        _equal_share_panel(axes[1], kappa_rows, tolerance_rows)
+        _equal_share_panel(axes[1], rows)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def _equal_share_panel(ax: plt.Axes, kappa_rows: list[dict], tolerance_rows: list[dict]) -> None:
-    """RMSE against mean s: the kappa rows and the tolerance rows as two curves."""
-    level = 100 * float(tolerance_rows[0]["level"])
-    for rows, style, label, knob in (
-        (kappa_rows, "o-", "variance (kappa)", "kappa"),
-        (tolerance_rows, "D--", f"conformal {level:g}% (tolerance, 1/m)", "tolerance"),
-    ):
-        line = sorted(rows, key=lambda r: r["mean_share"])
-        ax.plot([r["mean_share"] for r in line], [r["rmse"] for r in line], style, label=label)
-        for r in line:
-            xy = (r["mean_share"], r["rmse"])
-            ax.annotate(f"{r[knob]:g}", xy, textcoords="offset points", xytext=(4, 4), fontsize=8)
+def _equal_share_panel(ax: plt.Axes, rows: list[dict]) -> None:
+    """RMSE against mean s: one curve per rule through its rows (knobs and matched shares alike)."""
+    shared = [r for r in rows if r["policy"] == "shared"]
+    for i, share in enumerate(dict.fromkeys(r["share"] for r in shared)):
+        line = sorted((r for r in shared if r["share"] == share), key=lambda r: r["mean_share"])
+        label = "variance (kappa)" if share in SHARE_MODES else share
+        ax.plot([r["mean_share"] for r in line], [r["rmse"] for r in line], "oD^v"[i % 4] + "-", label=label)
     ax.set(xlabel="mean human share s", ylabel="RMSE vs recorded command (1/m)")
     ax.legend()

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bayesdrive import stopping
-from bayesdrive.control.blend import ConformalShare, NoveltyShare, ShareRule
+from bayesdrive.control.blend import Blend
 from bayesdrive.control.humans import LaneFeedback, SimulatedHuman
 from bayesdrive.control.intervals import FrameIntervals
 from bayesdrive.control.perception import Perception
@@ -40,7 +40,7 @@ TRACE_KEYS = (
     "var",
     "share",
     "half_width",  # of the network's command's conformal interval, 1/m (NaN without intervals)
-    "novelty_p",  # the frame's novelty p-value (control.share=novelty; NaN otherwise)
+    "novelty_p",  # the frame's novelty p-value (control.share=novelty or either; NaN otherwise)
     "u_net",
     "u_human",
     "u",
@@ -81,7 +81,7 @@ class Episode:
     camera: CarCamera
     perception: Perception
     human: SimulatedHuman
-    rule: ShareRule | ConformalShare | NoveltyShare
+    rule: Blend
     feedback: LaneFeedback = field(default_factory=LaneFeedback)
     net_feedback: bool = True
     hz: float = 20.0
@@ -93,8 +93,8 @@ class Episode:
     def __post_init__(self) -> None:
         if not self.hz > 0 or not self.duration_s > 0:
             raise ConfigError(f"sim.hz and sim.duration_s must be > 0, got {self.hz!r}, {self.duration_s!r}")
-        if isinstance(self.rule, ConformalShare) and self.intervals is None:
-            raise ConfigError("control.share=conformal needs conformal intervals (conformal.kind)")
+        if "half_width" in self.rule.reads and self.intervals is None:
+            raise ConfigError(f"control.share={self.rule.mode} needs conformal intervals (conformal.kind)")
 
     def run(self, seed: int, keep_every: int = 0) -> tuple[dict[str, np.ndarray], list[np.ndarray]]:
         dt, v = 1.0 / self.hz, self.bicycle.speed_mps
@@ -124,9 +124,10 @@ class Episode:
             u_human = self.human.respond(k_seen + correction)
             # frame t's threshold comes from the labels of frames < t - delay: read before its command
             half_width = self.intervals.half_width(var) if self.intervals is not None else math.nan
-            novel = isinstance(self.rule, NoveltyShare)
-            novelty_p = float(self.perception.novelty(frame[None], self.rule.score)[0]) if novel else math.nan
-            reading = half_width if isinstance(self.rule, ConformalShare) else novelty_p if novel else var
+            novelty_p = math.nan
+            if "novelty_p" in self.rule.reads:
+                novelty_p = float(self.perception.novelty(frame[None], self.rule.score)[0])
+            reading = self.rule.reading({"var": var, "half_width": half_width, "novelty_p": novelty_p})
             u, share = (float(a) for a in self.rule.blend(u_net, u_human, reading))
             if self.intervals is not None:
                 self.intervals.update(u_human, u_net)  # the person's command of frame t is its label

@@ -3,9 +3,8 @@
 `TradeoffCallback` runs when a multirun ends (it is set in conf/drive.yaml) and writes `tradeoff.json`
 and `tradeoff.png` into the sweep folder; `python -m bayesdrive.control.tradeoff <sweep dir>` redraws
 them. Jobs of one rule (policy, kappa, share, uncertainty; for `control.share=conformal`: tolerance,
-level and tracker instead of kappa; for `control.share=novelty`: delta and score) are averaged over their
-seeds. kappa=0 is the network-only and
-kappa=inf the human-only baseline.
+level and tracker instead of kappa; for `control.share=novelty`: delta and score; `either`: all of them)
+are averaged over their seeds. kappa=0 is the network-only and kappa=inf the human-only baseline.
 """
 
 from __future__ import annotations
@@ -19,6 +18,7 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from bayesdrive.control.blend import THRESHOLD_RULES
 from bayesdrive.control.plots import tradeoff_plot
 from bayesdrive.records import atomic_write_json, read_record
 
@@ -39,7 +39,8 @@ def _rule(record: dict[str, Any]) -> tuple:
     """The record's RULE_KEYS; the baselines read no rule, so theirs are empty and their seeds pool."""
     if record["policy"] != "shared":
         return ("", "", None, None, None, None, None)
-    conformal, novelty = record["share"] == "conformal", record["share"] == "novelty"
+    either = record["share"] == "either"
+    conformal, novelty = either or record["share"] == "conformal", either or record["share"] == "novelty"
     tracker = (record.get("conformal") or {}).get("kind") if conformal else None
     return (
         record["share"],
@@ -60,6 +61,8 @@ def _order(key: tuple) -> tuple:
         return (1, 0.0, policy, part, tracker or "", level or 0.0, -(tolerance or 0.0))
     if share == "novelty":
         return (2, 0.0, policy, part, score or "", 0.0, delta or 0.0)
+    if share == "either":
+        return (3, delta or 0.0, policy, part, f"{tracker}{score}", level or 0.0, -(tolerance or 0.0))
     return (0, kappa, policy, part, "", 0.0, 0.0)
 
 
@@ -75,7 +78,7 @@ def collect(sweep_dir: str | Path) -> list[dict[str, Any]]:
         policy = record["policy"]
         kappa = math.inf if policy == "human" else 0.0 if policy == "network" else record["kappa"]
         rule = _rule(record)
-        threshold = rule[0] in ("conformal", "novelty")
+        threshold = rule[0] in THRESHOLD_RULES
         groups[(policy, None if threshold else float(kappa), *rule)].append(record)
     rows = []
     for key, records in sorted(groups.items(), key=lambda g: _order(g[0])):
@@ -107,6 +110,8 @@ class TradeoffCallback(Callback):
                 if r["share"] == "conformal"
                 else f"delta={r['delta']:<6g}"
                 if r["share"] == "novelty"
+                else f"delta={r['delta']:g} tol={r['tolerance']:g}"
+                if r["share"] == "either"
                 else f"kappa={r['kappa']:<6g}"
             )
             print(
