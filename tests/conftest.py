@@ -18,10 +18,9 @@ from bayesdrive.control.tradeoff import AVERAGED
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = ROOT / "conf"
-# A tiny world and short run: the whole pipeline in a few seconds on one core.
-TINY = ("debug=fast", "mc.precision=fp32")
-# A network a few kilobytes large, for checkpoints that are loaded but never trained.
-SMALL = ("data.image_shape=[3,53,64]", "model.net.conv_channels=[4,4,4,4,4]", "model.net.fc_widths=[16,8]")
+# A tiny world, a network a few kilobytes large, a short run, no novelty scorer (conf/debug/tiny.yaml): the
+# whole pipeline in about two seconds on one core. A plumbing check; learning is tested on its own world.
+TINY = ("debug=tiny", "mc.precision=fp32")
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -47,17 +46,51 @@ def compose_config(overrides: Sequence[str], output_dir: Path, config_name: str 
     return cfg
 
 
+def tiny_overrides(overrides: Sequence[str]) -> tuple[str, ...]:
+    """TINY, with the default novelty scorers for a test about novelty (one that sets a `novelty.` key)."""
+    keys = [o.lstrip("+~").split("=")[0] for o in overrides]
+    about_novelty = any(k.startswith("novelty.") for k in keys) and "novelty" not in keys
+    return (*TINY, "novelty=default") if about_novelty else TINY
+
+
 @pytest.fixture
 def make_config(tmp_path: Path) -> Callable[..., DictConfig]:
     def make(*overrides: str, output_dir: Path | None = None, tiny: bool = True) -> DictConfig:
-        return compose_config([*(TINY if tiny else ()), *overrides], output_dir or tmp_path)
+        base = tiny_overrides(overrides) if tiny else ()
+        return compose_config([*base, *overrides], output_dir or tmp_path)
 
     return make
 
 
+@pytest.fixture(scope="session")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
+    """The folder of a tiny trained job with a checkpoint (TINY, callbacks=model_checkpoint, `overrides`),
+    trained once per session for each set of overrides and shared by every test that asks for it: read it,
+    copy what a test changes. The folder is a job's inside a sweep folder of its own."""
+    from bayesdrive.apps.train import train
+
+    jobs: dict[tuple[str, ...], Path] = {}
+
+    def job(*overrides: str) -> Path:
+        if overrides not in jobs:
+            folder = tmp_path_factory.mktemp("sweep") / "0"
+            record = train(compose_config([*TINY, "callbacks=model_checkpoint", *overrides], folder))
+            assert record["status"] == "completed" and record["checkpoint"]
+            jobs[overrides] = folder
+        return jobs[overrides]
+
+    return job
+
+
+@pytest.fixture(scope="session")
+def trained_job(trained: Callable[..., Path]) -> Path:
+    """The one shared trained job of the evaluate, conformal and checkpoint tests (seed 4)."""
+    return trained("seed=4")
+
+
 @pytest.fixture
 def checkpoint(make_config, tmp_path: Path) -> Callable[..., Path]:
-    """A checkpoint as training writes it (weights, run config, fitted tau) of a small untrained network;
+    """A checkpoint as training writes it (weights, run config, fitted tau) of the tiny untrained network;
     `calibration`: the final validation frames it keeps, which calibrate conformal intervals."""
 
     def make(*overrides: str, calibration: dict | None = None, name: str = "model.ckpt") -> Path:
@@ -68,7 +101,7 @@ def checkpoint(make_config, tmp_path: Path) -> Callable[..., Path]:
         from bayesdrive.metrics.recalibration import Recalibration
         from bayesdrive.models.module import calibration_state
 
-        cfg = make_config(*SMALL, *overrides)
+        cfg = make_config(*overrides)
         torch.manual_seed(0)
         module = instantiate(cfg.model)
         module.set_label_statistics(0.0, 0.02)

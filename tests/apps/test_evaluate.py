@@ -17,7 +17,6 @@ from omegaconf import DictConfig
 from bayesdrive import figures
 from bayesdrive.apps import evaluate as evaluation
 from bayesdrive.apps.evaluate import draws, outputs
-from bayesdrive.apps.train import train
 from bayesdrive.errors import ConfigError
 from bayesdrive.mc.sampling import resolve_precision
 from bayesdrive.metrics.registry import T_CURVE
@@ -25,14 +24,10 @@ from bayesdrive.models.checkpoints import find_checkpoints
 from conftest import compose_config
 
 
-@pytest.fixture(scope="module")
-def job(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One tiny trained job with a checkpoint."""
-    folder = tmp_path_factory.mktemp("sweep") / "0"  # a job folder inside a sweep folder of its own
-    cfg = compose_config(["debug=fast", "mc.precision=fp32", "callbacks=model_checkpoint", "seed=4"], folder)
-    record = train(cfg)
-    assert record["status"] == "completed" and record["checkpoint"]
-    return folder
+@pytest.fixture
+def job(trained_job: Path) -> Path:
+    """The session's tiny trained job (tests/conftest.py): read only."""
+    return trained_job
 
 
 def eval_config(tmp_path: Path, ckpt: Path, *overrides: str) -> DictConfig:
@@ -59,6 +54,8 @@ def test_t_prefixes_equal_separate_evaluations(job: Path, tmp_path: Path) -> Non
 
 
 def test_the_cache_is_reused_and_extended(job: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # a cache of its own: other tests may have drawn the shared job into the session's
+    monkeypatch.setenv("BAYESDRIVE_CACHE", str(tmp_path / "cache"))
     calls: list[range] = []
     real = draws.draw_blocks
     monkeypatch.setattr(

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra.errors import InstantiationException
+from hydra.errors import ConfigCompositionException, InstantiationException
 
 from bayesdrive.apps.train import train
 from bayesdrive.errors import ConfigError
+from conftest import hydra_compose
 
 ROOT = Path(__file__).resolve().parents[2]
 SECTIONS = ("status", "seed", "config_hash", "version", "dropout", "val", "test", "baselines", "convergence")
@@ -145,16 +147,25 @@ def test_multirun_writes_one_job_dir_per_setting(tmp_path: Path) -> None:
         ("dropout.keep_prob.fc=0", "dropout.keep_prob.fc"),
         ("dropout.kind=bogus", "dropout.kind"),
         ("mc.samples=0", "mc.samples"),
-        ("mc.samples=many", "mc.samples"),
         ("mc.precision=fp8", "mc.precision"),
         ("mc.tau_inv=-1", "mc.tau_inv"),
     ],
 )
-def test_bad_config_values_fail_fast_naming_the_key(override: str, named: str, tmp_path: Path) -> None:
-    proc = _run("debug=fast", override, f"hydra.run.dir={tmp_path}")
-    assert proc.returncode != 0
-    assert named in proc.stderr
-    record = tmp_path / "metrics.json"
-    if record.exists():  # a record of the failure, never one that looks like a result
-        failed = json.loads(record.read_text())
-        assert failed["status"] == "failed" and named in failed["error"] and "val" not in failed
+def test_bad_config_values_fail_fast_naming_the_key(
+    make_config, override: str, named: str, tmp_path: Path
+) -> None:
+    """In-process: train.py prints this message as its one line and exits 1 (tests/test_sweeps.py runs it)."""
+    with pytest.raises(ConfigError, match=f"^{re.escape(named)} ") as err:
+        train(make_config(override))
+    assert "\n" not in str(err.value)
+    failed = json.loads((tmp_path / "metrics.json").read_text())  # a record of the failure, not a result
+    assert failed["status"] == "failed" and named in failed["error"] and "val" not in failed
+
+
+def test_a_value_of_the_wrong_type_is_refused_by_the_app_naming_the_key(tmp_path: Path) -> None:
+    """Hydra's own path: the schema refuses the override while composing, before any job."""
+    with pytest.raises(ConfigCompositionException, match="mc.samples=many"):
+        hydra_compose("mc.samples=many")
+    proc = _run("debug=tiny", "mc.samples=many", f"hydra.run.dir={tmp_path}")
+    assert proc.returncode != 0 and "mc.samples" in proc.stderr
+    assert not (tmp_path / "metrics.json").exists()

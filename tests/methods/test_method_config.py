@@ -1,9 +1,6 @@
 """The `method` group: every option composes and trains through the one pipeline; bad values are one line."""
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -40,15 +37,10 @@ def test_bad_method_values_name_the_key(make_config, overrides, message) -> None
         validate(make_config(*overrides))
 
 
-def test_bad_method_value_is_one_line_from_the_app(tmp_path: Path) -> None:
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    args = ["debug=fast", "method=mixture", "method.components=0", f"hydra.run.dir={tmp_path}"]
-    proc = subprocess.run(
-        [sys.executable, "train.py", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300
-    )
-    assert proc.returncode != 0
-    last = proc.stderr.strip().splitlines()[-1]
-    assert last == "error: method.components must be >= 1, got 0"
+def test_bad_method_value_is_one_line_from_the_app(make_config, tmp_path: Path) -> None:
+    """In-process: train.py prints `error: <this message>` as its last line (tests/test_sweeps.py runs it)."""
+    with pytest.raises(ConfigError, match=r"^method.components must be >= 1, got 0$"):
+        train(make_config("method=mixture", "method.components=0"))
     failed = json.loads((tmp_path / "metrics.json").read_text())
     assert failed["status"] == "failed" and "val" not in failed
 

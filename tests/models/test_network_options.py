@@ -58,12 +58,12 @@ def test_residual_shortcuts_land_on_each_layers_grid_and_sampling_runs_through_t
 
 
 def test_a_ddu_style_run_trains_and_its_checkpoint_gives_the_same_network(make_config) -> None:
-    cfg = make_config("model.net.spectral_norm=3", "model.net.residual=true", "callbacks=model_checkpoint")
-    record = train(cfg)
+    overrides = ("model.net.spectral_norm=3", "model.net.residual=true", "callbacks=model_checkpoint")
+    record = train(make_config(*overrides, "novelty=default"))  # DDU: the features the scores read
     assert record["status"] == "completed"
     module = load_module(record["checkpoint"])
     assert module.net.residual and module.net.spectral_norm == 3
-    x = torch.rand(2, 3, 66, 200)
+    x = torch.rand(2, *module.net.input_shape)
     again = load_module(record["checkpoint"])
     torch.testing.assert_close(module.net(x), again.net(x))
     assert module.novelty is not None
