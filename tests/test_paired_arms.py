@@ -11,7 +11,7 @@ from bayesdrive.apps.train import train
 from conftest import compose_config
 
 AUGMENTED = (
-    "debug=fast",
+    "debug=tiny",
     "mc.precision=fp32",
     "trainer.max_epochs=2",
     "data.batch_size=16",

@@ -104,8 +104,8 @@ def test_export_config_writes_a_runnable_onnx_model(checkpoint, tmp_path: Path) 
 @pytest.mark.parametrize(
     ("arg", "key"),
     [
-        ("format=tflite", "format must be one of onnx, torchscript"),
-        ("samples=0", "samples must be >= 1"),
+        ("format=tflite", "format must be one of onnx, torchscript, got 'tflite'$"),
+        ("samples=0", "samples must be >= 1 or null, got 0$"),
         ("opset=99", "opset must be in"),
         ("ckpt=nope.ckpt", "ckpt nope.ckpt"),
     ],
@@ -126,17 +126,16 @@ def test_export_composes_its_schema(tmp_path: Path) -> None:
     assert (cfg.format, cfg.samples, cfg.opset) == ("onnx", None, 17)
 
 
-@pytest.mark.parametrize(
-    ("arg", "line"),
-    [
-        ("format=tflite", "error: format must be one of onnx, torchscript, got 'tflite'"),
-        ("samples=0", "error: samples must be >= 1 or null, got 0"),
-    ],
-)
-def test_cli_prints_a_bad_value_as_one_line(tmp_path: Path, arg: str, line: str) -> None:
-    """The range checks run before any checkpoint is read: one line on stderr, a non-zero exit."""
-    run = [sys.executable, str(ROOT / "export.py"), f"hydra.run.dir={tmp_path / 'run'}", "ckpt=m.ckpt", arg]
-    bad = subprocess.run(run, capture_output=True, text=True, cwd=tmp_path)
+def test_the_range_checks_run_before_the_checkpoint_is_read(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"^samples must be >= 1 or null, got 0$"):
+        export_checkpoint(_export_config(tmp_path, "ckpt=m.ckpt", "samples=0"))
+
+
+def test_cli_prints_a_bad_value_as_one_line(tmp_path: Path) -> None:
+    """The app prints the message export_checkpoint raises (the tests above) as one line, exit 1."""
+    run = [sys.executable, str(ROOT / "export.py"), f"hydra.run.dir={tmp_path / 'run'}", "ckpt=m.ckpt"]
+    bad = subprocess.run([*run, "format=tflite"], capture_output=True, text=True, cwd=tmp_path)
+    line = "error: format must be one of onnx, torchscript, got 'tflite'"
     assert bad.returncode == 1 and bad.stderr.strip().splitlines() == [line], bad.stderr
 
 
