@@ -60,7 +60,7 @@ def sweep(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFacto
             sys.executable,
             "train.py",
             "-m",
-            "debug=fast",
+            "debug=tiny",
             "mc.precision=fp32",
             "dropout=spatial,element",
             "data.batch_size=8,0",

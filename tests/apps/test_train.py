@@ -130,7 +130,7 @@ def _run(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
 def test_multirun_writes_one_job_dir_per_setting(tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
     proc = _run(
-        "-m", "debug=fast", "mc.precision=fp32", "dropout=spatial,element", f"hydra.sweep.dir={sweep}"
+        "-m", "debug=tiny", "mc.precision=fp32", "dropout=spatial,element", f"hydra.sweep.dir={sweep}"
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     records = sorted(sweep.glob("*/metrics.json"))
