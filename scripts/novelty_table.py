@@ -20,9 +20,10 @@ from pathlib import Path
 
 from bayesdrive.analysis.jobs import load_evaluations
 from bayesdrive.analysis.stats import describe
+from bayesdrive.metrics.registry import FEATURE_SCORES
 from bayesdrive.records import read_record
 
-SCORES = ("var", "var_two_sided", "mahalanobis", "gmm", "knn")
+SCORES = ("var", "var_two_sided", *FEATURE_SCORES)
 
 
 def cell(values: list[float], digits: int = 3) -> str:

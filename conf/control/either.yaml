@@ -6,4 +6,4 @@ defaults:
   - _self_
 share: either
 delta: 0.05                # 0 and tolerance inf: never hands over (network only)
-score: gmm                 # one of the checkpoint's novelty scores (its scorer's kinds)
+score: gmm_conditions      # one of the checkpoint's novelty scores (its scorer's names, docs/NOVELTY.md)

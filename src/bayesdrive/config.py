@@ -140,7 +140,7 @@ class ControlConfig:
     # share=novelty: s = 1 where the frame's novelty p-value of `score` (one of the checkpoint scorer's
     # kinds) is <= delta; share=either: where that or the conformal rule hands over
     delta: float = 0.05
-    score: str = "gmm"
+    score: str = "gmm_conditions"
 
 
 @dataclass

@@ -16,6 +16,7 @@ from bayesdrive.methods.ensemble import EnsembleNet
 from bayesdrive.models import SteeringNet
 from bayesdrive.models.checkpoints import load_predictor
 from bayesdrive.novelty import layer_features, tapped_layers
+from bayesdrive.novelty.features import frame_statistics
 
 
 def test_layers_are_named_in_forward_order_and_read_before_the_relu() -> None:
@@ -46,6 +47,32 @@ def test_layers_are_named_in_forward_order_and_read_before_the_relu() -> None:
     assert net.training  # the module's mode is left as it was
 
 
+def test_the_frame_statistics_are_the_frames_own() -> None:
+    """Closed forms: a flat grey frame has no contrast, no edges, no detail, one histogram bin; a vertical
+    stripe pattern of +-a has contrast a, edge energy a (half the pixel pairs differ by 2a), Laplacian 2a
+    on average; darkening lowers the level and the contrast and fills the darkest bins."""
+    flat = torch.full((1, 3, 8, 10), 0.1)
+    f = frame_statistics(flat)[0]
+    np.testing.assert_allclose(f[:3], 0.1, atol=1e-6)
+    np.testing.assert_allclose(f[3:14], 0.0, atol=1e-6)  # std, gradient, Laplacian, saturation
+    np.testing.assert_allclose(f[14:], np.eye(8)[4], atol=1e-6)  # 0.1 lies in the 5th of 8 bins on [-1, 1]
+    a = 0.5
+    stripes = a * (torch.arange(10) % 2 * 2 - 1).float().expand(1, 3, 8, 10)
+    g = frame_statistics(stripes)[0]
+    np.testing.assert_allclose(g[3:6], a, atol=1e-6)  # std
+    np.testing.assert_allclose(g[6:9], a, atol=1e-6)  # (mean |dx| = 2a, mean |dy| = 0) / 2
+    np.testing.assert_allclose(g[9:12], 4 * a, atol=1e-6)  # |2 neighbours of -s minus 2 s| = 4a
+    rng = torch.Generator().manual_seed(0)
+    frame = torch.rand(1, 3, 20, 30, generator=rng) * 2 - 1
+    dark = (frame + 1) * 0.3 - 1  # a third of the exposure
+    bright, dim = frame_statistics(frame)[0], frame_statistics(dark)[0]
+    assert (dim[:3] < bright[:3]).all() and (dim[3:6] < bright[3:6]).all()
+    assert dim[14:17].sum() > 0.9 > bright[14:17].sum()
+    assert layer_features(SteeringNet(input_shape=(3, 66, 200)), torch.zeros(2, 3, 66, 200), ["frame"])[
+        "frame"
+    ].shape == (2, 22)
+
+
 def test_an_ensemble_reads_every_members_features() -> None:
     net = EnsembleNet(SteeringNet(input_shape=(3, 66, 200)), members=3)
     feats = layer_features(net, torch.rand(2, 3, 66, 200), ["conv2", "fc4"])
@@ -55,7 +82,7 @@ def test_an_ensemble_reads_every_members_features() -> None:
 def test_a_layer_the_network_lacks_is_one_line_naming_the_key() -> None:
     net = SteeringNet(input_shape=(3, 66, 200))
     with pytest.raises(
-        ConfigError, match=r"novelty.layers: 'fc9' is not a layer of SteeringNet \(it has conv1"
+        ConfigError, match=r"novelty.layers: 'fc9' is not a layer of SteeringNet \(it has frame, conv1"
     ):
         layer_features(net, torch.rand(1, 3, 66, 200), ["fc9"])
 

@@ -136,7 +136,7 @@ class NetworkPerception:
         self.batch = batch
         self.label_scale = float(predictor.label_scale)
         self.method = predictor.method.name
-        self.novelty_kinds = list(predictor.novelty.kinds) if predictor.novelty is not None else []
+        self.novelty_kinds = list(predictor.novelty.names) if predictor.novelty is not None else []
         self.validation = calibration  # the checkpoint's final validation predictions, if it holds them
 
     def reset(self, seed: int, dt: float) -> None:

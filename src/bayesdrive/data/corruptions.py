@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from bayesdrive.data.frames import SPLITS
 from bayesdrive.errors import ConfigError, check
 from bayesdrive.seeding import derived_seed
 
@@ -178,13 +179,16 @@ def corrupt(image: np.ndarray, name: str, severity: int, seed: int) -> np.ndarra
 @dataclass
 class CorruptionConfig:
     """The `corruption` group: a family (`none`: every frame as recorded), its severity, the seed of its
-    random draws, and a window [start_s, end_s) of each drive's own clock (null: every frame)."""
+    random draws, a window [start_s, end_s) of each drive's own clock (null: every frame) and the splits
+    whose frames it corrupts (null: every split; evaluate.py sets the evaluated one, so only those frames
+    pay for it)."""
 
     name: str = NONE
     severity: int = 3
     seed: int = 0
     start_s: float | None = None
     end_s: float | None = None
+    splits: list[str] | None = None
 
     def __post_init__(self) -> None:
         check(self.name in NAMES, "corruption.name", f"one of {', '.join(NAMES)}", self.name)
@@ -193,6 +197,10 @@ class CorruptionConfig:
         start, end = self.start_s, self.end_s
         if start is not None and end is not None and not start < end:
             raise ConfigError(f"corruption.end_s must be > corruption.start_s ({start}), got {end!r}")
+        if self.splits is not None:
+            self.splits = [str(s) for s in self.splits]
+            for split in self.splits:
+                check(split in SPLITS, "corruption.splits", f"a list of {', '.join(SPLITS)}", split)
 
     @property
     def enabled(self) -> bool:
@@ -216,13 +224,17 @@ class CorruptionConfig:
         return corrupt(image, self.name, self.severity, derived_seed(self.seed, "corruption", ref))
 
 
-def drive_clock(drive: np.ndarray, time_s: np.ndarray) -> np.ndarray:
-    """Seconds since each frame's drive began (its first frame): the clock a window is read on."""
+def drive_clock(drive: np.ndarray, time_s: np.ndarray, split: np.ndarray | None = None,
+                splits: list[str] | None = None) -> np.ndarray:  # fmt: skip
+    """Seconds since each frame's drive began (its first frame): the clock a window is read on; NaN (in
+    no window) for frames outside `splits` where `split` names each frame's."""
     drive, t = np.asarray(drive), np.asarray(time_s, dtype=np.float64)
     out = np.empty_like(t)
     for d in np.unique(drive):
         mask = drive == d
         out[mask] = t[mask] - t[mask].min()
+    if splits is not None and split is not None:
+        out[~np.isin(split, splits)] = np.nan
     return out
 
 

@@ -276,6 +276,8 @@ class LogSource:
         assert corruption is None or isinstance(corruption, CorruptionConfig)
         if corruption is not None:
             spec["corruption"] = corruption.spec()  # only when set, as draft
+            if corruption.splits is not None:
+                spec["split"] = asdict(self.split)
         workers = self.workers or min(8, os.cpu_count() or 1)
         arrays = resumable_arrays(
             cache_dir,
@@ -289,7 +291,7 @@ class LogSource:
                 chunk_frames=self.chunk_frames,
                 draft=self.draft,
                 corruption=corruption,
-                clock_s=None if corruption is None else drive_clock(table.drive, table.time_s),
+                clock_s=None if corruption is None else self._clock(table, corruption),
             ),
         )
         ok = np.asarray(arrays["ok"])
@@ -308,6 +310,11 @@ class LogSource:
             tags={k: v[keep] for k, v in table.tags.items()},
             skipped=skipped,
         )
+
+    def _clock(self, table: LogTable, corruption: CorruptionConfig) -> np.ndarray:
+        """Each frame's time on its drive's clock; NaN outside the splits the corruption acts on."""
+        split = None if corruption.splits is None else assign_splits(table.drive, table.time_s, self.split)
+        return drive_clock(table.drive, table.time_s, split, corruption.splits)
 
     def _check(self, bad: list[tuple[str, str]], total: int) -> list[dict[str, str]]:
         """Raise on the first bad frame, or (skip mode) warn and return them."""

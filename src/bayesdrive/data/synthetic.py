@@ -195,7 +195,9 @@ class SyntheticSource:
             return arrays["frames"]
 
         def build() -> dict[str, np.ndarray]:
-            frames, clock = np.array(arrays["frames"]), drive_clock(arrays["drive"], arrays["time_s"])
+            split = None if c.splits is None else np.asarray(SPLITS)[arrays["split"]]
+            frames = np.array(arrays["frames"])
+            clock = drive_clock(arrays["drive"], arrays["time_s"], split, c.splits)
             for i in range(len(frames)):
                 frames[i] = c.apply(frames[i], f"synthetic/{self.seed}/{i}", float(clock[i]))
             return {"frames": frames}

@@ -204,14 +204,15 @@ _CONFORMAL = tuple(
     )
 )
 # Novelty (metrics.json `ood` and `novelty`, bayesdrive.novelty): per score, the variance's readings too.
-NOVELTY_SCORES = ("mahalanobis", "gmm", "knn", "var", "var_two_sided")
+_KIND_LABELS = {"mahalanobis": "Mahalanobis distance", "gmm": "GMM density", "knn": "k-NN distance"}
+_GROUP_LABELS = {"": "", "_conditions": " (conditions layers)", "_scenery": " (scenery layers)"}
+FEATURE_SCORES = tuple(kind + group for kind in _KIND_LABELS for group in _GROUP_LABELS)
+NOVELTY_SCORES = (*FEATURE_SCORES, "var", "var_two_sided")
 SCORE_LABELS = {
-    "mahalanobis": "Mahalanobis distance",
-    "gmm": "GMM density",
-    "knn": "k-NN distance",
-    "var": "variance",
-    "var_two_sided": "two-sided variance",
-}
+    kind + group: label + suffix
+    for kind, label in _KIND_LABELS.items()
+    for group, suffix in _GROUP_LABELS.items()
+} | {"var": "variance", "var_two_sided": "two-sided variance"}
 _NOVELTY = tuple(
     m
     for score in NOVELTY_SCORES
@@ -311,7 +312,7 @@ COMPARE = _view(
     "scarcity/test/density_spearman",
     *(f"conformal/test/{m}_95" for m in ("coverage", "window_min", "half_width", "width_vs_oracle")),
     *(f"ood/auroc_{s}" for s in NOVELTY_SCORES),
-    *(f"novelty/test/false_alarm_{s}" for s in ("mahalanobis", "gmm", "knn")),
+    *(f"novelty/test/false_alarm_{s}" for s in FEATURE_SCORES),
     "val/rmse",
     *(f"convergence/{m}" for m in CONVERGENCE),
     "runtime_s",

@@ -273,7 +273,7 @@ class SteeringModule(pl.LightningModule):
         if "calibration" in state:
             self.calibration = calibration_arrays(state["calibration"])
         if "novelty" in state:
-            self.novelty = NoveltyScorer.from_state(state["novelty"])
+            self.novelty = NoveltyScorer.from_state(state["novelty"])  # None for an earlier scorer
         if "recalibration" in state:
             self.recalibration = Recalibration.from_params(state["recalibration"])
         elif state.get("tau_inv"):

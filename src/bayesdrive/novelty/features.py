@@ -1,10 +1,16 @@
-"""What a novelty score reads: each hidden layer's pre-activation, a conv layer's maps pooled per map.
+"""What a novelty score reads: the frame's own statistics and each hidden layer's pooled pre-activation.
+
+`frame` is the network's input summarised by what a camera's conditions change: per channel its level,
+contrast, edge energy (mean |gradient|: blur lowers it, noise raises it) and fine-detail energy (mean
+|Laplacian|), the colour saturation's level and spread (haze and dusk wash it out) and a coarse
+brightness histogram (darkness, glare). Cheap (no network pass), readable, and immune to the collapse
+that makes a dark frame's deeper features sit at the centre of the training cloud.
 
 Pre-activation, not the ReLU's output: a dark or low-contrast frame pushes a map's pre-activation below
 zero, where the ReLU hides how far (its output collapses towards 0, near the training cloud's floor). A
 conv layer gives each map's mean and standard deviation over positions (2 C values: level and contrast);
-a fully connected layer its whole pre-activation vector. Layers are named in forward order, `conv1`...
-then `fc1`..., the output layer excluded. The pass is deterministic (dropout off), one per frame.
+a fully connected layer its whole pre-activation vector. Layers are named in forward order, `frame`,
+`conv1`... then `fc1`..., the output layer excluded. The pass is deterministic (dropout off), one per frame.
 """
 
 from __future__ import annotations
@@ -24,6 +30,34 @@ def _is_linear(module: nn.Module) -> bool:
     return isinstance(module, nn.Linear) or isinstance(getattr(module, "weight", None), nn.Parameter)
 
 
+FRAME = "frame"
+HISTOGRAM_BINS = 8
+
+
+def frame_statistics(x: torch.Tensor) -> torch.Tensor:
+    """(B, 3, H, W) network input in [-1, 1] -> (B, 22) statistics of the frame itself, float32."""
+    x = x.detach().float()
+    dx, dy = x[..., :, 1:] - x[..., :, :-1], x[..., 1:, :] - x[..., :-1, :]
+    centre = x[..., 1:-1, 1:-1]
+    laplacian = x[..., 1:-1, 2:] + x[..., 1:-1, :-2] + x[..., 2:, 1:-1] + x[..., :-2, 1:-1] - 4 * centre
+    flat = x.flatten(2)
+    saturation = (x.amax(1) - x.amin(1)).flatten(1)
+    brightness = ((x.mean(1).flatten(1) + 1) * (HISTOGRAM_BINS / 2)).long().clamp_(0, HISTOGRAM_BINS - 1)
+    histogram = nn.functional.one_hot(brightness, HISTOGRAM_BINS).float().mean(1)
+    return torch.cat(
+        [
+            flat.mean(2),
+            flat.std(2, unbiased=False),
+            (dx.abs().flatten(2).mean(2) + dy.abs().flatten(2).mean(2)) / 2,
+            laplacian.abs().flatten(2).mean(2),
+            saturation.mean(1, keepdim=True),
+            saturation.std(1, unbiased=False, keepdim=True),
+            histogram,
+        ],
+        1,
+    )
+
+
 def tapped_layers(net: nn.Module) -> dict[str, nn.Module]:
     """Name -> affine op of every hidden layer (`features`: conv1..., `head`: fc1...; the output excluded)."""
     convs = [m for m in getattr(net, "features", ()) if isinstance(m, nn.Conv2d)]
@@ -36,7 +70,7 @@ def tapped_layers(net: nn.Module) -> dict[str, nn.Module]:
 
 
 def check_layers(net: nn.Module, layers: Sequence[str]) -> None:
-    known = tapped_layers(net)
+    known = [FRAME, *tapped_layers(net)]
     for name in layers:
         if name not in known:
             raise ConfigError(
@@ -58,10 +92,11 @@ def layer_features(net: nn.Module, x: torch.Tensor, layers: Sequence[str]) -> di
     """The features of `layers` for frames `x`: one deterministic pass in eval mode, float32."""
     check_layers(net, layers)
     ops = tapped_layers(net)
-    found: dict[str, torch.Tensor] = {}
+    found: dict[str, torch.Tensor] = {FRAME: frame_statistics(x)} if FRAME in layers else {}
     hooks = [
         ops[name].register_forward_hook(lambda _m, _i, out, name=name: found.__setitem__(name, _pooled(out)))
         for name in layers
+        if name != FRAME
     ]
     was_training = net.training
     try:

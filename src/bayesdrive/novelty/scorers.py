@@ -2,7 +2,7 @@
 
 Each scorer reads features already standardised with the training frames' mean and std (`Standardizer`),
 so one layer's units do not swamp another's, and returns a log-scale score (a log distance or a negative
-log density) whose training-frame spread `NoveltyScorer` uses to put layers on one scale.
+log density) that `NoveltyScorer` reads against the reference validation frames' spread of it.
 
 - `mahalanobis`: log squared Mahalanobis distance to the training mean, Ledoit-Wolf shrunk covariance
   (Lee et al. 2018), from scikit-learn;
@@ -12,6 +12,11 @@ log density) whose training-frame spread `NoveltyScorer` uses to put layers on o
 - `knn`: log distance to the k-th nearest training frame (Sun et al. 2022), exact, in torch. On the
   standardised features themselves: Sun et al. normalise a classifier's non-negative penultimate features
   to unit length, which on centred pre-activations would throw away the distance from the centre.
+Each also gives a `depth`: a squared-distance-like quantity >= 0 (the squared Mahalanobis distance, twice
+the negative log density above the mixture's floor, the squared k-th distance) whose cube root is near
+normal on familiar frames (Wilson & Hilferty 1931: for a Gaussian's squared distance exactly chi-square).
+`NoveltyScorer` reads that cube root in both tails; the log scale would stretch the lower tail without
+bound, so that in a few dimensions a familiar frame near the centre would read as far out as a novel one.
 A scorer's `state()` is tensors and numbers only: it travels in a checkpoint (`torch.load(weights_only)`).
 """
 
@@ -85,8 +90,8 @@ class Mahalanobis:
     def score(self, x: np.ndarray) -> np.ndarray:
         return np.log(self.distance(x) + EPS)
 
-    def train_score(self, train: np.ndarray) -> np.ndarray:
-        return self.score(train)
+    def depth(self, x: np.ndarray) -> np.ndarray:
+        return self.distance(x)
 
     def state(self) -> dict[str, Any]:
         return {"mean": _tensor(self.mean), "precision": _tensor(self.precision)}
@@ -110,22 +115,31 @@ class GaussianMixtureDensity:
     ) -> GaussianMixtureDensity:
         """The mixture of the grid size with the highest mean validation log-likelihood (no OOD data); a
         size is tried only where each component has more training frames than the features have dims
-        (c (d + 1) <= n: else its full covariance is the regulariser, not the data)."""
-        grid = [int(c) for c in components if int(c) * (train.shape[1] + 1) <= len(train)] or [1]
-        fits = {
-            c: GaussianMixture(c, covariance_type="full", reg_covar=cls.REG_COVAR, random_state=seed).fit(
-                train
-            )
-            for c in grid
-        }
-        ll = {c: float(m.score(val)) if len(val) else float(m.score(train)) for c, m in fits.items()}
+        (c (d + 1) <= n: else its full covariance is the regulariser, not the data), in increasing order
+        until the likelihood falls (it rises, then falls, with the size: the larger ones cost the most)."""
+        grid = sorted({int(c) for c in components if int(c) * (train.shape[1] + 1) <= len(train)}) or [1]
+        fits, ll = {}, {}
+        for c in grid:
+            fits[c] = GaussianMixture(
+                c, covariance_type="full", reg_covar=cls.REG_COVAR, random_state=seed
+            ).fit(train)
+            ll[c] = float(fits[c].score(val)) if len(val) else float(fits[c].score(train))
+            if len(ll) > 1 and ll[c] < max(ll.values()):
+                break
         return cls(fits[max(ll, key=ll.__getitem__)], ll)
 
     def score(self, x: np.ndarray) -> np.ndarray:
         return -self.mixture.score_samples(np.asarray(x, np.float64))
 
-    def train_score(self, train: np.ndarray) -> np.ndarray:
-        return self.score(train)
+    def depth(self, x: np.ndarray) -> np.ndarray:
+        """2 (score - floor), the floor -log sum_k w_k N_k(mu_k) bounding the score below: for one
+        component exactly the squared Mahalanobis distance to its mean."""
+        m = self.mixture
+        d = m.means_.shape[1]
+        log_peak = np.log(m.weights_) - 0.5 * d * np.log(2 * np.pi)
+        log_peak += np.log(np.diagonal(m.precisions_cholesky_, axis1=1, axis2=2)).sum(1)
+        floor = -float(np.logaddexp.reduce(log_peak))
+        return np.maximum(2.0 * (self.score(x) - floor), 0.0)
 
     def state(self) -> dict[str, Any]:
         m = self.mixture
@@ -173,9 +187,8 @@ class NearestNeighbours:
     def score(self, x: np.ndarray) -> np.ndarray:
         return np.log(self.kth_distance(x) + EPS)
 
-    def train_score(self, train: np.ndarray) -> np.ndarray:
-        """Leave-one-out: a training frame's nearest neighbour is itself, so read the (k+1)-th."""
-        return np.log(self.kth_distance(train, self.k + 1) + EPS)
+    def depth(self, x: np.ndarray) -> np.ndarray:
+        return self.kth_distance(x) ** 2
 
     def state(self) -> dict[str, Any]:
         return {"bank": self.bank.clone(), "k": self.k}

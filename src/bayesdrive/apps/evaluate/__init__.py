@@ -57,7 +57,7 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
     predictor = module.predictor_with(mc)
     own = checkpoint_data(module, cfg)
     own_frames = cfg.get("data") is None  # the checkpoint's own frames, corrupted or not
-    data = with_corruption(own if own_frames else other_logs_data(module, cfg), cfg.corruption)
+    data = with_corruption(own if own_frames else other_logs_data(module, cfg), evaluated_corruption(cfg))
     corruption = as_corruption(cfg.corruption)
     # one data module per data config, built once: every build reads its frame cache again
     own_dm = build_datamodule(own)
@@ -108,6 +108,16 @@ def evaluate_checkpoint(ckpt: Path, cfg: DictConfig) -> dict[str, Any]:
         "conformal": conformal,
         "frames": frames,  # per-frame predictions: write_outputs puts them in predictions/, not the JSON
     }
+
+
+def evaluated_corruption(cfg: DictConfig) -> dict[str, Any] | None:
+    """`cfg.corruption`, acting on the evaluated split's frames only (decoding the rest as recorded)."""
+    corruption = as_corruption(cfg.corruption)
+    if corruption is None:
+        return None
+    if cfg.split != "all" and corruption.splits is None:
+        corruption.splits = [str(cfg.split)]
+    return corruption.spec()
 
 
 def own_heldout(own: DrivingDataModule) -> np.ndarray:
