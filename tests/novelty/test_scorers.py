@@ -104,7 +104,8 @@ def test_the_centre_of_a_high_dimensional_gaussian_is_flagged_two_sided_only() -
             if kind.startswith("novelty_p_"):
                 assert bool(p[0] <= 0.05) == flagged, (reading, kind, p[0])
         if flagged:
-            assert scorer.columns(centre)["novelty_p_gmm"][0] == pytest.approx(1 / (fit["calibration_frames"] + 1))
+            smallest = 1 / (fit["calibration_frames"] + 1)
+            assert scorer.columns(centre)["novelty_p_gmm"][0] == pytest.approx(smallest)
 
 
 def test_one_changed_layer_is_not_averaged_out_by_the_maximum() -> None:
