@@ -24,7 +24,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-COPIED = ("src", "tests", "conf", "train.py", "evaluate.py", "drive.py", "export.py", "pyproject.toml")
+COPIED = (
+    "src",
+    "tests",
+    "conf",
+    "scripts",
+    "benchmarks",
+    "train.py",
+    "evaluate.py",
+    "drive.py",
+    "export.py",
+    "pyproject.toml",
+)
 
 
 @dataclass(frozen=True)
