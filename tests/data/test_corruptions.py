@@ -132,6 +132,18 @@ def test_the_window_corrupts_only_the_frames_inside_it(sim_log: Path, tmp_path: 
     assert np.array_equal(same, ~inside)
 
 
+def test_splits_corrupt_only_their_frames_and_key_the_entry(sim_log: Path, tmp_path: Path) -> None:
+    clean = _source(sim_log).load(str(tmp_path))
+    test_only = _source(sim_log, {"name": "gamma", "severity": 5, "splits": ["test"]}).load(str(tmp_path))
+    assert 0 < (clean.split == "test").sum() < len(clean.split)
+    same = np.array([np.array_equal(a, b) for a, b in zip(test_only.images, clean.images, strict=True)])
+    assert np.array_equal(same, clean.split != "test")
+    _source(sim_log, {"name": "gamma", "severity": 5}).load(str(tmp_path))  # every split: its own entry
+    assert len([p for p in tmp_path.iterdir() if p.is_dir()]) == 3
+    with pytest.raises(ConfigError, match="corruption.splits must be a list of train, val, test"):
+        CorruptionConfig("gamma", 5, splits=["holdout"])
+
+
 def test_drive_clock_counts_from_each_drives_first_frame() -> None:
     clock = drive_clock(np.array(["a", "a", "b", "b"]), np.array([100.0, 101.5, 7.0, 9.0]))
     assert np.allclose(clock, [0.0, 1.5, 0.0, 2.0])
