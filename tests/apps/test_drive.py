@@ -411,7 +411,7 @@ class FixedNovelty(OraclePerception):
     """The oracle, with a scorer of one kind whose p-values are `p`, handed out in replay order."""
 
     p: list[float] = field(default_factory=list)
-    novelty_kinds: list[str] = field(default_factory=lambda: ["gmm"])
+    novelty_kinds: list[str] = field(default_factory=lambda: ["gmm", "gmm_conditions"])
 
     def novelty(self, frames: np.ndarray, score: str) -> np.ndarray:
         out, self.p = self.p[: len(frames)], self.p[len(frames) :]
@@ -443,7 +443,7 @@ def test_the_replay_runs_novelty_conformal_and_either_at_equal_share(tmp_path):
     assert (record["share"], record["delta"], record["score"], record["tolerance"]) == (
         "either",
         0.05,
-        "gmm",
+        "gmm_conditions",
         0.01,
     )
     rows = record["replay"]
@@ -499,11 +499,11 @@ def test_the_replay_reads_the_corruption_window_and_times_the_hand_over(tmp_path
 
 def test_a_novelty_score_the_checkpoint_lacks_is_one_line_naming_the_key(tmp_path, checkpoint):
     with pytest.raises(
-        ConfigError, match=r"^control.score=gmm: must be a novelty score; the checkpoint holds no"
+        ConfigError, match=r"^control.score=gmm_conditions: must be a novelty score; the checkpoint holds no"
     ):
         run_drive(tmp_path, *SHORT, f"ckpt={checkpoint()}", "control=novelty", "mc.samples=2")
     with pytest.raises(
-        ConfigError, match=r"^control.score=mahal: must be one of the checkpoint's novelty scores \(gmm\)$"
+        ConfigError, match=r"^control.score=mahal: must be one of the checkpoint's novelty scores \(gmm, gmm_conditions\)$"
     ):
         _replay_with(tmp_path, FixedNovelty(), "control=either", "control.score=mahal")
     assert not (tmp_path / "metrics.json").exists()
