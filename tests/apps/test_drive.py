@@ -240,9 +240,11 @@ def test_trained_checkpoint_drives_and_replays(tmp_path, make_config):
         f"ckpt={ckpt}",
         "mc.samples=3",
         *world,
+        "data.image_shape=[3,53,64]",  # the frames of the debug=tiny network
         "replay.kappas=[0,inf]",
     )
-    assert replay["frames"] == 16 and [r["policy"] for r in replay["replay"]] == ["network", "human"]
+    fixed = [r["policy"] for r in replay["replay"] if r["target_share"] is None]  # the equal-share rows after
+    assert replay["frames"] == 16 and fixed == ["network", "human"]
     assert replay["method"] == "mc_dropout"
     preds = np.load(tmp_path / "train" / "predictions" / "test.npz")
     arrays = np.load(tmp_path / "replay" / "replay.npz")
