@@ -246,17 +246,11 @@ def _location(scores: np.ndarray) -> tuple[float, float]:
 
 
 def _fit_kind(
-    settings: NoveltyConfig,
-    kind: str,
-    train: np.ndarray,
-    val: np.ndarray,
-    seed: int,
-    layer: str,
-    components: list[int] | None = None,
+    settings: NoveltyConfig, kind: str, train: np.ndarray, val: np.ndarray, seed: int, layer: str
 ) -> Any:
     return SCORERS[kind].fit(
-        train, val, k=settings.k, components=components or settings.components, shrinkage=settings.shrinkage,
-        seed=seed, layer=layer,
+        train, val, k=settings.k, components=settings.components, shrinkage=settings.shrinkage, seed=seed,
+        layer=layer,
     )  # fmt: skip
 
 
@@ -278,8 +272,11 @@ def _fit_layer(
         rest = np.setdiff1d(np.arange(len(train)), fold)
         st = Standardizer.fit(train[rest])
         for kind, scorer in scorers.items():
-            size = [scorer.mixture.n_components] if kind == "gmm" else None  # the size chosen on all frames
-            refit = _fit_kind(settings, kind, st(train[rest]), st(val), seed, layer, size)
+            refit = (
+                scorer.refit(st(train[rest]), seed)  # the size chosen on all frames, warm-started
+                if kind == "gmm"
+                else _fit_kind(settings, kind, st(train[rest]), st(val), seed, layer)
+            )
             parts[kind].append(_reading(refit, st(train[fold])))
     readings = {kind: np.concatenate(p) for kind, p in parts.items()}
     if not len(next(iter(readings.values()))):  # no validation frame, no fold: the training frames

@@ -128,6 +128,16 @@ class GaussianMixtureDensity:
                 break
         return cls(fits[max(ll, key=ll.__getitem__)], ll)
 
+    def refit(self, train: np.ndarray, seed: int = 0) -> GaussianMixtureDensity:
+        """This mixture's size fitted on other frames (a fold's), EM started from this one's parameters:
+        the frames overlap, so it converges in a few steps where a fresh start takes tens."""
+        m = self.mixture
+        warm = GaussianMixture(
+            m.n_components, covariance_type="full", reg_covar=self.REG_COVAR, random_state=seed,
+            weights_init=m.weights_, means_init=m.means_, precisions_init=m.precisions_,
+        )  # fmt: skip
+        return GaussianMixtureDensity(warm.fit(train))
+
     def score(self, x: np.ndarray) -> np.ndarray:
         return -self.mixture.score_samples(np.asarray(x, np.float64))
 
