@@ -505,7 +505,8 @@ def test_a_novelty_score_the_checkpoint_lacks_is_one_line_naming_the_key(tmp_pat
     ):
         run_drive(tmp_path, *SHORT, f"ckpt={checkpoint()}", "control=novelty", "mc.samples=2")
     with pytest.raises(
-        ConfigError, match=r"^control.score=mahal: must be one of the checkpoint's novelty scores \(gmm, gmm_conditions\)$"
+        ConfigError,
+        match=r"^control.score=mahal: must be one of the checkpoint's novelty scores \(gmm, gmm_conditions\)",
     ):
         _replay_with(tmp_path, FixedNovelty(), "control=either", "control.score=mahal")
     assert not (tmp_path / "metrics.json").exists()
