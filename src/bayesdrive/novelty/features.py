@@ -98,6 +98,8 @@ def layer_features(net: nn.Module, x: torch.Tensor, layers: Sequence[str]) -> di
         for name in layers
         if name != FRAME
     ]
+    if not hooks:  # the frame's own statistics only: no pass
+        return found
     was_training = net.training
     try:
         net.eval()
